@@ -1,0 +1,476 @@
+"""Configs: frozen dataclasses loaded from TOML and validated.
+
+A catenary or pantograph config is named (``"en50318-2002"``, looked up under ``configs/catenary/``
+or ``configs/pantograph/`` of the source tree, or under ``$PANTOGYM_CONFIG_DIR``) or given as a path
+to a TOML file. Every field has its unit in its name; every rule a value breaks is reported as a
+:class:`ConfigError` naming the file, the field and the rule. Unknown keys are errors, not ignored.
+
+This is the one config loader of the package: the simulator, the CLI, the tests and the
+environments all call :func:`load_catenary` / :func:`load_pantograph`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+__all__ = [
+    "ConfigError",
+    "CatenaryConfig",
+    "PantographConfig",
+    "PantographMass",
+    "load_catenary",
+    "load_pantograph",
+    "config_dir",
+    "config_hash",
+    "available_configs",
+]
+
+
+class ConfigError(ValueError):
+    """A config file (or a config given in code) breaks a rule; the message names file, field, rule."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Field rules
+# ----------------------------------------------------------------------------------------------
+
+Rule = Callable[[Any], "str | None"]
+
+
+def _positive(value: Any) -> str | None:
+    values = value if isinstance(value, (list, tuple)) else [value]
+    if all(v > 0 for v in _flatten(values)):
+        return None
+    return "must be > 0"
+
+
+def _non_negative(value: Any) -> str | None:
+    values = value if isinstance(value, (list, tuple)) else [value]
+    if all(v >= 0 for v in _flatten(values)):
+        return None
+    return "must be >= 0"
+
+
+def _at_least_one(value: Any) -> str | None:
+    return None if value >= 1 else "must be >= 1"
+
+
+def _flatten(values: Any) -> list[float]:
+    out: list[float] = []
+    for v in values:
+        out.extend(_flatten(v) if isinstance(v, (list, tuple)) else [v])
+    return out
+
+
+def _f(rule: Rule | None = None, default: Any = dataclasses.MISSING, doc: str = "") -> Any:
+    """A dataclass field with a validation rule and a docstring."""
+    metadata = {"rule": rule, "doc": doc}
+    if default is dataclasses.MISSING:
+        return field(metadata=metadata)
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: default, metadata=metadata)
+    return field(default=default, metadata=metadata)
+
+
+# ----------------------------------------------------------------------------------------------
+# Catenary
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Spans:
+    """The spans of the section, between consecutive supports."""
+
+    count: int = _f(_at_least_one, doc="number of spans in the section")
+    length_m: float | tuple[float, ...] = _f(
+        _positive, doc="span length in m: one value for every span, or one per span"
+    )
+
+
+@dataclass(frozen=True)
+class Wire:
+    """A tensioned wire (contact wire or messenger)."""
+
+    tension_n: float = _f(_positive, doc="axial tension in N")
+    linear_mass_kg_per_m: float = _f(_positive, doc="mass per unit length in kg/m")
+    bending_stiffness_n_m2: float = _f(
+        _non_negative, default=0.0, doc="EI in N m^2; 0 models a taut string"
+    )
+
+
+@dataclass(frozen=True)
+class Droppers:
+    """Droppers between messenger and contact wire: springs in tension, slack in compression."""
+
+    positions_m: tuple[float, ...] | tuple[tuple[float, ...], ...] = _f(
+        _positive,
+        doc="distance of each dropper from the span's first support in m: one list for every "
+        "span, or one list per span",
+    )
+    stiffness_n_per_m: float = _f(_positive, doc="axial stiffness in tension in N/m; none in compression")
+    linear_mass_kg_per_m: float = _f(_non_negative, default=0.0, doc="dropper mass per length in kg/m")
+    clamp_mass_messenger_kg: float = _f(_non_negative, default=0.0, doc="clamp on the messenger in kg")
+    clamp_mass_contact_kg: float = _f(_non_negative, default=0.0, doc="clamp (claw) on the contact wire in kg")
+
+
+@dataclass(frozen=True)
+class PreSag:
+    """Design contact-wire profile: parabolic pre-sag between the first and last dropper of a span."""
+
+    mid_span_m: float = _f(_non_negative, default=0.0, doc="pre-sag at mid-span in m (0: level wire)")
+
+
+@dataclass(frozen=True)
+class MessengerSupport:
+    """Messenger wire supports at the masts."""
+
+    rigid: bool = _f(None, default=True, doc="true: the messenger is held fixed at each support")
+    stiffness_n_per_m: float = _f(
+        _positive, default=5.0e5, doc="vertical spring stiffness in N/m when not rigid"
+    )
+
+
+@dataclass(frozen=True)
+class SteadyArm:
+    """Steady arm holding the contact wire at each support: a lumped mass on a vertical spring."""
+
+    mass_kg: float = _f(_non_negative, doc="equivalent mass lumped on the contact wire in kg")
+    stiffness_n_per_m: float = _f(_positive, doc="vertical stiffness in N/m")
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Rayleigh damping C = alpha M + beta K of the catenary (slack droppers lose their share)."""
+
+    alpha_per_s: float = _f(_non_negative, doc="mass-proportional coefficient in 1/s")
+    beta_s: float = _f(_non_negative, doc="stiffness-proportional coefficient in s")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The evaluation section: statistics are read over these spans only (1-based, inclusive)."""
+
+    first_span: int = _f(_at_least_one, doc="first span of the evaluation section (1-based)")
+    last_span: int = _f(_at_least_one, doc="last span of the evaluation section (1-based)")
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """Finite-element discretisation."""
+
+    element_length_m: float = _f(_positive, default=0.25, doc="largest element length in m")
+
+
+@dataclass(frozen=True)
+class CatenaryConfig:
+    """A catenary section: spans, wires, droppers, supports, damping, evaluation section."""
+
+    name: str = _f(None, doc="short name")
+    encumbrance_m: float = _f(_positive, doc="system height at the supports (messenger above contact wire) in m")
+    spans: Spans = _f(None)
+    contact_wire: Wire = _f(None)
+    messenger: Wire = _f(None)
+    droppers: Droppers = _f(None)
+    steady_arm: SteadyArm = _f(None)
+    damping: Damping = _f(None)
+    evaluation: Evaluation = _f(None)
+    description: str = _f(None, default="", doc="what this config describes and where it comes from")
+    presag: PreSag = _f(None, default=PreSag())
+    messenger_support: MessengerSupport = _f(None, default=MessengerSupport())
+    mesh: Mesh = _f(None, default=Mesh())
+    source: str = _f(None, default="<code>", doc="file the config was loaded from")
+
+    # -- derived geometry ------------------------------------------------------------------
+    @property
+    def span_lengths_m(self) -> tuple[float, ...]:
+        lengths = self.spans.length_m
+        if isinstance(lengths, tuple):
+            return lengths
+        return (float(lengths),) * self.spans.count
+
+    @property
+    def support_positions_m(self) -> tuple[float, ...]:
+        """Positions of the supports along the track from the first one, in m."""
+        positions = [0.0]
+        for length in self.span_lengths_m:
+            positions.append(positions[-1] + length)
+        return tuple(positions)
+
+    @property
+    def section_length_m(self) -> float:
+        return self.support_positions_m[-1]
+
+    def dropper_positions_in_span_m(self, span: int) -> tuple[float, ...]:
+        """Dropper positions of span ``span`` (0-based) from that span's first support, in m."""
+        positions = self.droppers.positions_m
+        if positions and isinstance(positions[0], tuple):
+            return positions[span]  # type: ignore[return-value]
+        return positions  # type: ignore[return-value]
+
+    @property
+    def evaluation_range_m(self) -> tuple[float, float]:
+        supports = self.support_positions_m
+        return supports[self.evaluation.first_span - 1], supports[self.evaluation.last_span]
+
+    @property
+    def wave_speed_m_per_s(self) -> float:
+        """Wave speed of the contact wire as a taut string, sqrt(T / rho), in m/s."""
+        return math.sqrt(self.contact_wire.tension_n / self.contact_wire.linear_mass_kg_per_m)
+
+    def _validate(self) -> None:
+        where = self.source
+        count = self.spans.count
+        if isinstance(self.spans.length_m, tuple) and len(self.spans.length_m) != count:
+            raise ConfigError(
+                f"{where}: [spans] length_m: must have one value per span (count = {count}), "
+                f"got {len(self.spans.length_m)}"
+            )
+        positions = self.droppers.positions_m
+        per_span = bool(positions) and isinstance(positions[0], tuple)
+        if per_span and len(positions) != count:
+            raise ConfigError(
+                f"{where}: [droppers] positions_m: must hold one list per span (count = {count}), "
+                f"got {len(positions)}"
+            )
+        for span, length in enumerate(self.span_lengths_m):
+            in_span = self.dropper_positions_in_span_m(span)
+            if not in_span:
+                raise ConfigError(f"{where}: [droppers] positions_m: span {span + 1} has no dropper")
+            for x in in_span:
+                if not 0.0 < x < length:
+                    raise ConfigError(
+                        f"{where}: [droppers] positions_m: dropper at {x} m lies outside span "
+                        f"{span + 1} (must be strictly between 0 and its length {length} m)"
+                    )
+            if list(in_span) != sorted(set(in_span)):
+                raise ConfigError(
+                    f"{where}: [droppers] positions_m: positions in span {span + 1} must be strictly "
+                    "increasing"
+                )
+        ev = self.evaluation
+        if not 1 <= ev.first_span <= ev.last_span <= count:
+            raise ConfigError(
+                f"{where}: [evaluation] first_span/last_span: must satisfy 1 <= first_span <= "
+                f"last_span <= spans.count = {count}, got {ev.first_span}..{ev.last_span}"
+            )
+        if self.presag.mid_span_m >= self.encumbrance_m:
+            raise ConfigError(
+                f"{where}: [presag] mid_span_m: must be smaller than encumbrance_m = {self.encumbrance_m}"
+            )
+
+
+# ----------------------------------------------------------------------------------------------
+# Pantograph
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PantographMass:
+    """One lumped mass of the pantograph chain, with the spring and damper below it."""
+
+    name: str = _f(None, doc="name of the mass (e.g. frame, head)")
+    mass_kg: float = _f(_positive, doc="mass in kg")
+    stiffness_n_per_m: float = _f(_non_negative, doc="spring to the mass below (or the roof) in N/m")
+    damping_n_s_per_m: float = _f(_non_negative, doc="damper to the mass below (or the roof) in N s/m")
+
+
+@dataclass(frozen=True)
+class Uplift:
+    """Uplift force: static force plus aerodynamic a + b1 v + b v^2, with v in km/h."""
+
+    static_force_n: float = _f(_non_negative, doc="static uplift force in N")
+    applied_to: str = _f(None, doc="name of the mass the uplift force acts on")
+    aero_a_n: float = _f(None, default=0.0, doc="aerodynamic constant term in N")
+    aero_b1_n_per_kmh: float = _f(None, default=0.0, doc="aerodynamic linear term in N/(km/h)")
+    aero_b_n_per_kmh2: float = _f(None, default=0.0, doc="aerodynamic quadratic term in N/(km/h)^2")
+
+
+@dataclass(frozen=True)
+class PantographConfig:
+    """A lumped-mass pantograph: masses listed from the roof up, the last one is the head."""
+
+    name: str = _f(None, doc="short name")
+    masses: tuple[PantographMass, ...] = _f(None, doc="masses from the roof up; the last is the head")
+    uplift: Uplift = _f(None)
+    contact_stiffness_n_per_m: float = _f(_positive, doc="penalty contact spring head-wire in N/m")
+    actuator_applied_to: str = _f(None, doc="name of the mass the actuator force acts on")
+    description: str = _f(None, default="", doc="what this config describes and where it comes from")
+    source: str = _f(None, default="<code>", doc="file the config was loaded from")
+
+    def mass_index(self, name: str) -> int:
+        for i, mass in enumerate(self.masses):
+            if mass.name == name:
+                return i
+        raise KeyError(name)
+
+    def uplift_force_n(self, speed_kmh: float) -> float:
+        """Total uplift force (static + aerodynamic) at ``speed_kmh``, in N."""
+        u = self.uplift
+        return u.static_force_n + u.aero_a_n + u.aero_b1_n_per_kmh * speed_kmh + u.aero_b_n_per_kmh2 * speed_kmh**2
+
+    def _validate(self) -> None:
+        where = self.source
+        if not self.masses:
+            raise ConfigError(f"{where}: [[masses]]: at least one mass is required")
+        names = [m.name for m in self.masses]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"{where}: [[masses]] name: names must be unique, got {names}")
+        if self.masses[0].stiffness_n_per_m <= 0:
+            raise ConfigError(
+                f"{where}: [[masses]] stiffness_n_per_m: the lowest mass needs a spring to the roof > 0"
+            )
+        for key, target in (("uplift.applied_to", self.uplift.applied_to), ("actuator_applied_to", self.actuator_applied_to)):
+            if target not in names:
+                raise ConfigError(f"{where}: {key}: must name one of the masses {names}, got {target!r}")
+
+
+# ----------------------------------------------------------------------------------------------
+# Loading
+# ----------------------------------------------------------------------------------------------
+
+
+def config_dir() -> Path:
+    """Folder holding the named configs: ``$PANTOGYM_CONFIG_DIR`` or ``configs/`` of the source tree."""
+    env = os.environ.get("PANTOGYM_CONFIG_DIR")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parent.parent / "configs"
+
+
+def available_configs(kind: str) -> list[str]:
+    """Names of the shipped configs of ``kind`` ("catenary" or "pantograph")."""
+    return sorted(p.stem for p in (config_dir() / kind).glob("*.toml"))
+
+
+def _resolve(name_or_path: str | os.PathLike[str], kind: str) -> Path:
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ConfigError(f"{path}: no such {kind} config file")
+        return path
+    named = config_dir() / kind / f"{name_or_path}.toml"
+    if not named.is_file():
+        raise ConfigError(
+            f"unknown {kind} config {str(name_or_path)!r}: not a file, and not one of "
+            f"{available_configs(kind)} in {config_dir() / kind}"
+        )
+    return named
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _convert(value: Any, tp: Any, where: str, key: str) -> Any:
+    """Check ``value`` against the annotation ``tp`` and convert lists to tuples, ints to floats."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        errors = []
+        for option in typing.get_args(tp):
+            try:
+                return _convert(value, option, where, key)
+            except ConfigError as exc:
+                errors.append(exc)
+        raise ConfigError(f"{where}: {key}: expected {' or '.join(_describe(t) for t in typing.get_args(tp))}, got {value!r}")
+    if origin is tuple:
+        (item_tp, _ellipsis) = typing.get_args(tp)
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: {key}: expected a list, got {value!r}")
+        return tuple(_convert(v, item_tp, where, f"{key}[{i}]") for i, v in enumerate(value))
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: {key}: expected a table, got {value!r}")
+        return _build(tp, value, where, key)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: {key}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: {key}: must be finite, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: {key}: expected an integer, got {value!r}")
+        return value
+    if tp in (str, bool):
+        if not isinstance(value, tp):
+            raise ConfigError(f"{where}: {key}: expected {_type_name(tp)}, got {value!r}")
+        return value
+    raise TypeError(f"unsupported annotation {tp!r}")  # a programming error, not a config error
+
+
+def _describe(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        return f"a list of {_describe(typing.get_args(tp)[0])}"
+    if tp is float:
+        return "a number"
+    return _type_name(tp)
+
+
+def _build(cls: Any, table: dict[str, Any], where: str, prefix: str = "") -> Any:
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "source"}
+    unknown = sorted(set(table) - set(fields))
+    scope = f"[{prefix}] " if prefix else ""
+    if unknown:
+        raise ConfigError(f"{where}: {scope}{unknown[0]}: unknown key (known keys: {sorted(fields)})")
+    kwargs: dict[str, Any] = {}
+    for name, fld in fields.items():
+        key = f"{prefix}.{name}" if prefix else name
+        if name not in table:
+            if fld.default is dataclasses.MISSING and fld.default_factory is dataclasses.MISSING:
+                raise ConfigError(f"{where}: {key}: missing required field ({fld.metadata.get('doc', '')})")
+            continue
+        value = _convert(table[name], hints[name], where, key)
+        rule = fld.metadata.get("rule")
+        if rule is not None:
+            problem = rule(value)
+            if problem:
+                raise ConfigError(f"{where}: {key}: {problem}, got {table[name]!r}")
+        kwargs[name] = value
+    return cls(**kwargs)
+
+
+def _load(cls: Any, name_or_path: Any, kind: str) -> Any:
+    if isinstance(name_or_path, cls):
+        name_or_path._validate()
+        return name_or_path
+    path = _resolve(name_or_path, kind)
+    try:
+        with path.open("rb") as fh:
+            table = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    config = _build(cls, table, str(path))
+    config = dataclasses.replace(config, source=str(path))
+    config._validate()
+    return config
+
+
+def load_catenary(name_or_path: "str | os.PathLike[str] | CatenaryConfig") -> CatenaryConfig:
+    """Load and validate a catenary config given by name, path, or as an already loaded config."""
+    return _load(CatenaryConfig, name_or_path, "catenary")
+
+
+def load_pantograph(name_or_path: "str | os.PathLike[str] | PantographConfig") -> PantographConfig:
+    """Load and validate a pantograph config given by name, path, or as an already loaded config."""
+    return _load(PantographConfig, name_or_path, "pantograph")
+
+
+def config_hash(config: Any) -> str:
+    """A stable hash of a config's physical content (name, description and source excluded)."""
+    data = dataclasses.asdict(config)
+    for key in ("name", "description", "source"):
+        data.pop(key, None)
+    text = json.dumps(data, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -1,0 +1,84 @@
+"""Lumped-mass pantograph model: the chain of masses, springs and dampers from the roof up.
+
+Coordinates are the masses' vertical displacements in m, positive upwards, measured from the
+contact wire's design height at the supports. Every spring is unstretched at zero displacement, and
+the uplift force is the net static force (weight included), as in the EN 50318 reference model [A].
+So the mean contact force is the uplift force less the mean force of the spring to the roof.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import PantographConfig, load_pantograph
+
+__all__ = ["PantographModel", "build_pantograph_model"]
+
+
+@dataclass(frozen=True, eq=False)
+class PantographModel:
+    """Matrices of one pantograph (n_m masses, the last is the head) at a given speed.
+
+    Attributes:
+        mass, stiffness, damping: (n_m, n_m) matrices in kg, N/m, N s/m.
+        static_force_n: (n_m,) uplift force (static + aerodynamic at the speed) on its mass, in N.
+        actuator_mass: index of the mass the actuator force acts on.
+        contact_stiffness_n_per_m: penalty contact spring.
+    """
+
+    config: PantographConfig
+    mass: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+    static_force_n: np.ndarray
+    actuator_mass: int
+    contact_stiffness_n_per_m: float
+
+    @property
+    def n_masses(self) -> int:
+        return self.mass.shape[0]
+
+    def static_state(self, wire_height_m: float) -> tuple[np.ndarray, float]:
+        """Equilibrium against a rigid wire at ``wire_height_m``: displacements (m) and contact force (N)."""
+        n_m = self.n_masses
+        k_c = self.contact_stiffness_n_per_m
+        # K z + k_c (z_head - y) e_head = f: solve for z, then F = k_c (z_head - y).
+        system = self.stiffness.copy()
+        system[-1, -1] += k_c
+        rhs = self.static_force_n.copy()
+        rhs[-1] += k_c * wire_height_m
+        z = np.linalg.solve(system, rhs)
+        force = k_c * (z[n_m - 1] - wire_height_m)
+        if force <= 0.0:
+            raise ValueError("the pantograph does not reach the wire in its static state (uplift force too small)")
+        return z, float(force)
+
+
+def build_pantograph_model(pantograph: "str | os.PathLike[str] | PantographConfig", speed_kmh: float) -> PantographModel:
+    """Matrices of the pantograph chain and its uplift force at ``speed_kmh``."""
+    config = load_pantograph(pantograph)
+    n_m = len(config.masses)
+    mass = np.diag([m.mass_kg for m in config.masses])
+    stiffness = np.zeros((n_m, n_m))
+    damping = np.zeros((n_m, n_m))
+    for i, m in enumerate(config.masses):
+        for matrix, value in ((stiffness, m.stiffness_n_per_m), (damping, m.damping_n_s_per_m)):
+            matrix[i, i] += value
+            if i > 0:  # element between mass i and the one below it
+                matrix[i - 1, i - 1] += value
+                matrix[i - 1, i] -= value
+                matrix[i, i - 1] -= value
+    static_force = np.zeros(n_m)
+    static_force[config.mass_index(config.uplift.applied_to)] = config.uplift_force_n(speed_kmh)
+    return PantographModel(
+        config=config,
+        mass=mass,
+        stiffness=stiffness,
+        damping=damping,
+        static_force_n=static_force,
+        actuator_mass=config.mass_index(config.actuator_applied_to),
+        contact_stiffness_n_per_m=config.contact_stiffness_n_per_m,
+    )

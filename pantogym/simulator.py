@@ -1,0 +1,365 @@
+"""The simulator: owns the state arrays, drives the numba kernel, records what was asked for.
+
+:func:`simulate` runs a whole pass over the section; :class:`Simulator` can also be stepped one
+control interval at a time with an actuator force per pantograph (what the environments do).
+
+Pantographs run on the same wire at the same speed. Pantograph 0 leads: it starts at
+``(n_pantographs - 1) * spacing_m`` from the section's first support, pantograph i starts
+``i * spacing_m`` behind it, and the run ends when the leading one reaches the last support.
+Every pantograph starts at rest in static equilibrium against the wire's static height at its
+starting point; the catenary starts in its static state.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .catenary.model import CatenaryModel, build_catenary_model
+from .config import CatenaryConfig, PantographConfig
+from .kernels.exact import (
+    DIAG_MAX_SLACK_ITERATIONS,
+    DIAG_REFACTORISATIONS,
+    DIAG_SLACK_ITERATIONS,
+    DIAG_UNCONVERGED_STEPS,
+    STATUS_NOT_FINITE,
+    STATUS_OK,
+    advance_exact,
+)
+from .metrics import contact_statistics
+from .pantograph import PantographModel, build_pantograph_model
+
+__all__ = ["Simulator", "SimulationResult", "simulate", "DEFAULT_DT_S", "SimulationError"]
+
+# Physics time step of the exact model. Convergence study (README): halving it changes sigma by
+# less than 1 % on the validation cases; 5 ms control periods hold exactly 10 steps.
+DEFAULT_DT_S = 5.0e-4
+
+
+class SimulationError(RuntimeError):
+    """The simulation cannot go on (non-finite state, singular system, end of the section)."""
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Records of one run (n_p pantographs, n_t samples at ``dt_s``, n_s supports).
+
+    Attributes:
+        time_s: (n_t,) time in s of each sample.
+        position_m: (n_p, n_t) pantograph positions along the track from the first support, in m.
+        contact_force_n: (n_p, n_t) raw (unfiltered) contact force in N.
+        head_displacement_m: (n_p, n_t) head height in m (relative to the supports' contact-wire height).
+        support_uplift_m: (n_s, n_t) contact-wire uplift at each support from its static position, in m.
+        support_x_m: (n_s,) support positions in m.
+        evaluation_range_m: (start, end) of the evaluation section in m.
+        diagnostics: counters of the solver (refactorisations, slack iterations, unconverged steps).
+    """
+
+    time_s: np.ndarray
+    position_m: np.ndarray
+    contact_force_n: np.ndarray
+    head_displacement_m: np.ndarray
+    support_uplift_m: np.ndarray
+    support_x_m: np.ndarray
+    evaluation_range_m: tuple[float, float]
+    dt_s: float
+    speed_kmh: float
+    catenary: str
+    pantograph: str
+    diagnostics: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def n_pantographs(self) -> int:
+        return self.contact_force_n.shape[0]
+
+    def statistics(self) -> list[dict[str, float]]:
+        """EN 50318 statistics per pantograph (keys of ``pantogym validate --json``)."""
+        return [
+            contact_statistics(
+                self.dt_s, self.position_m[p], self.contact_force_n[p], self.support_uplift_m, self.support_x_m, self.evaluation_range_m
+            )
+            for p in range(self.n_pantographs)
+        ]
+
+
+def _check_positive_finite(name: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+class Simulator:
+    """Exact full-order pantograph-catenary simulator that can be stepped.
+
+    Args:
+        catenary: catenary config name, path to a TOML file, or a loaded :class:`CatenaryConfig`.
+        pantograph: pantograph config name, path, or a loaded :class:`PantographConfig`.
+        speed_kmh: train speed in km/h; must stay below the contact wire's wave speed unless
+            ``allow_supercritical`` is set.
+        n_pantographs: number of pantographs on the wire.
+        spacing_m: distance between consecutive pantographs in m.
+        dt_s: physics time step in s.
+        record: keep the time histories (needed for :meth:`result`); False keeps none.
+        allow_supercritical: explicit opt-in for speeds at or above the wave speed.
+    """
+
+    def __init__(
+        self,
+        catenary: "str | os.PathLike[str] | CatenaryConfig",
+        pantograph: "str | os.PathLike[str] | PantographConfig",
+        speed_kmh: float,
+        *,
+        n_pantographs: int = 1,
+        spacing_m: float = 200.0,
+        dt_s: float = DEFAULT_DT_S,
+        record: bool = True,
+        allow_supercritical: bool = False,
+    ) -> None:
+        speed_kmh = _check_positive_finite("speed_kmh", speed_kmh)
+        dt_s = _check_positive_finite("dt_s", dt_s)
+        if isinstance(n_pantographs, bool) or not isinstance(n_pantographs, (int, np.integer)) or n_pantographs < 1:
+            raise ValueError(f"n_pantographs must be an integer >= 1, got {n_pantographs!r}")
+        if n_pantographs > 1:
+            spacing_m = _check_positive_finite("spacing_m", spacing_m)
+        self.catenary: CatenaryModel = build_catenary_model(catenary)
+        self.pantograph: PantographModel = build_pantograph_model(pantograph, speed_kmh)
+        config = self.catenary.config
+        wave_kmh = config.wave_speed_m_per_s * 3.6
+        if speed_kmh >= wave_kmh and not allow_supercritical:
+            raise ValueError(
+                f"speed_kmh = {speed_kmh} is at or above the contact wire's wave speed {wave_kmh:.1f} km/h "
+                f"(sqrt(tension / linear mass) of {config.source}); pass allow_supercritical=True to run it anyway"
+            )
+        length = config.section_length_m
+        lead_start = (n_pantographs - 1) * (spacing_m if n_pantographs > 1 else 0.0)
+        if lead_start >= length:
+            raise ValueError(
+                f"spacing_m = {spacing_m}: {n_pantographs} pantographs span {lead_start} m, longer than the "
+                f"section ({length} m of {config.source})"
+            )
+        self.speed_kmh = speed_kmh
+        self.speed_m_per_s = speed_kmh / 3.6
+        self.dt_s = dt_s
+        self.n_pantographs = int(n_pantographs)
+        self.spacing_m = spacing_m
+        self.start_x_m = lead_start - np.arange(n_pantographs) * (spacing_m if n_pantographs > 1 else 0.0)
+        self.n_steps_total = int(math.floor((length - lead_start) / (self.speed_m_per_s * dt_s) * (1 - 1e-12)))
+        self.record = record
+        self._setup_arrays()
+
+    # -- set-up ----------------------------------------------------------------------------
+    def _setup_arrays(self) -> None:
+        cat, pan = self.catenary, self.pantograph
+        dt = self.dt_s
+        alpha = cat.config.damping.alpha_per_s
+        beta = cat.config.damping.beta_s
+        a0, a1 = 4.0 / dt**2, 2.0 / dt
+        n, n_p, n_m = cat.n_dofs, self.n_pantographs, pan.n_masses
+        self._damping_band = alpha * cat.mass_band + beta * cat.stiffness_band
+        self._s_taut = cat.stiffness_band + a1 * self._damping_band + a0 * cat.mass_band
+        p_effective = pan.stiffness + a1 * pan.damping + a0 * pan.mass
+        self._p_effective_inverse = np.linalg.inv(p_effective)
+        self._scalars = np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s])
+        n_d = len(cat.dropper_x_m)
+        self._u = np.zeros(n)
+        self._v = np.zeros(n)
+        self._a = np.zeros(n)
+        self._slack = np.zeros(n_d, dtype=np.bool_)
+        self._factor = np.zeros_like(self._s_taut)
+        self._factor_slack = np.zeros(n_d, dtype=np.bool_)
+        self._columns = np.zeros((n_p, 4, n))
+        self._column_element = np.full(n_p, -1, dtype=np.int64)
+        self._int_state = np.zeros(2, dtype=np.int64)
+        self._work = np.zeros((5, n))
+        self._diagnostics = np.zeros(4, dtype=np.int64)
+        self._z = np.zeros((n_p, n_m))
+        self._zv = np.zeros((n_p, n_m))
+        self._za = np.zeros((n_p, n_m))
+        self._force = np.zeros(n_p)
+        for p in range(n_p):
+            height = float(cat.contact_wire_height_m(self.start_x_m[p])[0])
+            self._z[p], self._force[p] = pan.static_state(height)
+        n_rec = self.n_steps_total if self.record else 0
+        n_s = len(cat.support_x_m)
+        self._force_rec = np.zeros((n_p, n_rec))
+        self._head_rec = np.zeros((n_p, n_rec))
+        self._uplift_rec = np.zeros((n_s, n_rec))
+        self._scratch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._last_actuator = np.zeros(n_p)
+
+    # -- state -----------------------------------------------------------------------------
+    @property
+    def step_index(self) -> int:
+        """Number of physics steps taken."""
+        return int(self._int_state[0])
+
+    @property
+    def time_s(self) -> float:
+        return self.step_index * self.dt_s
+
+    @property
+    def positions_m(self) -> np.ndarray:
+        """Current pantograph positions along the track in m (leading first)."""
+        return self.start_x_m + self.speed_m_per_s * self.time_s
+
+    @property
+    def steps_left(self) -> int:
+        return self.n_steps_total - self.step_index
+
+    @property
+    def contact_force_n(self) -> np.ndarray:
+        """Contact force of each pantograph at the last step in N (a copy)."""
+        return self._force.copy()
+
+    @property
+    def pantograph_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Displacements (m) and velocities (m/s) of the pantograph masses, (n_p, n_m) copies."""
+        return self._z.copy(), self._zv.copy()
+
+    @property
+    def slack_droppers(self) -> np.ndarray:
+        """Boolean mask of the droppers that are slack now (copy)."""
+        return self._slack.copy()
+
+    @property
+    def wire_displacement_m(self) -> np.ndarray:
+        """Current catenary DOF displacements from the static state (copy)."""
+        return self._u.copy()
+
+    @property
+    def diagnostics(self) -> dict[str, int]:
+        d = self._diagnostics
+        return {
+            "refactorisations": int(d[DIAG_REFACTORISATIONS]),
+            "slack_iterations": int(d[DIAG_SLACK_ITERATIONS]),
+            "unconverged_steps": int(d[DIAG_UNCONVERGED_STEPS]),
+            "max_slack_iterations": int(d[DIAG_MAX_SLACK_ITERATIONS]),
+        }
+
+    # -- stepping --------------------------------------------------------------------------
+    def _actuator_array(self, actuator_force_n: "float | np.ndarray | None") -> np.ndarray:
+        if actuator_force_n is None:
+            return np.zeros(self.n_pantographs)
+        forces = np.asarray(actuator_force_n, dtype=float)
+        if forces.ndim == 0:
+            forces = np.full(self.n_pantographs, float(forces))
+        if forces.shape != (self.n_pantographs,):
+            raise ValueError(
+                f"actuator_force_n must be a number or have shape ({self.n_pantographs},), got shape {forces.shape}"
+            )
+        if not np.all(np.isfinite(forces)):
+            raise ValueError(f"actuator_force_n must be finite, got {forces.tolist()}")
+        return forces
+
+    def step(self, actuator_force_n: "float | np.ndarray | None" = None, n_steps: int = 1) -> np.ndarray:
+        """Advance ``n_steps`` physics steps with the actuator force (N, per pantograph) held.
+
+        Returns the contact force of each pantograph at the last step in N.
+        """
+        if n_steps < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+        if n_steps > self.steps_left:
+            raise SimulationError(
+                f"cannot advance {n_steps} steps: only {self.steps_left} are left before the leading pantograph "
+                "leaves the section"
+            )
+        forces = self._actuator_array(actuator_force_n)
+        start = self.step_index
+        if self.record:
+            out = (
+                self._force_rec[:, start : start + n_steps],
+                self._uplift_rec[:, start : start + n_steps],
+                self._head_rec[:, start : start + n_steps],
+            )
+        else:
+            if self._scratch is None or self._scratch[0].shape[1] < n_steps:
+                n_s = len(self.catenary.support_x_m)
+                self._scratch = (np.zeros((self.n_pantographs, n_steps)), np.zeros((n_s, n_steps)), np.zeros((self.n_pantographs, n_steps)))
+            out = tuple(a[:, :n_steps] for a in self._scratch)  # type: ignore[assignment]
+        cat, pan = self.catenary, self.pantograph
+        status = advance_exact(
+            n_steps, forces,
+            self._u, self._v, self._a, self._slack, self._factor, self._factor_slack, self._columns,
+            self._column_element, self._int_state,
+            self._z, self._zv, self._za, self._force,
+            self._s_taut, cat.mass_band, self._damping_band, cat.dropper_contact_dof, cat.dropper_messenger_dof,
+            cat.dropper_stiffness_n_per_m, cat.dropper_tension_n,
+            cat.station_x_m, cat.contact_dofs, cat.contact_height_m, cat.contact_slope, cat.contact_is_beam,
+            cat.support_contact_dof,
+            pan.mass, pan.stiffness, pan.damping, self._p_effective_inverse, pan.static_force_n, pan.actuator_mass,
+            self.start_x_m, self._scalars,
+            self._work, out[0], out[1], out[2], self._diagnostics,
+        )
+        if status != STATUS_OK:
+            what = "a non-finite state" if status == STATUS_NOT_FINITE else "a system that is not positive definite"
+            raise SimulationError(f"the simulation reached {what} at t = {self.time_s:.4f} s (step {self.step_index})")
+        self._last_actuator = forces
+        return self._force.copy()
+
+    def run(self, actuator_force_n: "float | np.ndarray | None" = None, *, progress: bool | None = None) -> SimulationResult:
+        """Run to the end of the section with a constant actuator force and return the records."""
+        if progress is None:
+            progress = sys.stderr.isatty()
+        chunk = max(1, int(round(0.25 / self.dt_s)))
+        while self.steps_left > 0:
+            self.step(actuator_force_n, min(chunk, self.steps_left))
+            if progress:
+                done = self.step_index / self.n_steps_total
+                bar = "#" * int(30 * done)
+                sys.stderr.write(f"\r  simulating {self.speed_kmh:g} km/h [{bar:<30}] {100 * done:5.1f} %")
+                sys.stderr.flush()
+        if progress:
+            sys.stderr.write("\n")
+        return self.result()
+
+    def result(self) -> SimulationResult:
+        """The records so far (requires ``record=True``)."""
+        if not self.record:
+            raise SimulationError("this simulator keeps no history (record=False)")
+        k = self.step_index
+        time = (np.arange(k) + 1) * self.dt_s
+        return SimulationResult(
+            time_s=time,
+            position_m=self.start_x_m[:, None] + self.speed_m_per_s * time[None, :],
+            contact_force_n=self._force_rec[:, :k].copy(),
+            head_displacement_m=self._head_rec[:, :k].copy(),
+            support_uplift_m=self._uplift_rec[:, :k].copy(),
+            support_x_m=np.array(self.catenary.support_x_m),
+            evaluation_range_m=self.catenary.config.evaluation_range_m,
+            dt_s=self.dt_s,
+            speed_kmh=self.speed_kmh,
+            catenary=self.catenary.config.name,
+            pantograph=self.pantograph.config.name,
+            diagnostics=self.diagnostics,
+        )
+
+
+def simulate(
+    catenary: "str | os.PathLike[str] | CatenaryConfig",
+    pantograph: "str | os.PathLike[str] | PantographConfig",
+    speed_kmh: float,
+    *,
+    n_pantographs: int = 1,
+    spacing_m: float = 200.0,
+    dt_s: float = DEFAULT_DT_S,
+    actuator_force_n: "float | np.ndarray | None" = None,
+    allow_supercritical: bool = False,
+    progress: bool | None = None,
+) -> SimulationResult:
+    """Run the exact simulator over the whole section and return the records.
+
+    ``catenary`` and ``pantograph`` are config names (``"en50318-2002"``), paths to TOML files, or
+    loaded configs. ``actuator_force_n`` is a constant force per pantograph (N, default none).
+    See :class:`Simulator` for the other arguments and :class:`SimulationResult` for the output.
+    """
+    sim = Simulator(
+        catenary, pantograph, speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m, dt_s=dt_s,
+        allow_supercritical=allow_supercritical,
+    )
+    return sim.run(actuator_force_n, progress=progress)
