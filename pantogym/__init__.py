@@ -1,1 +1,35 @@
-"""pantogym."""
+"""pantogym: a validated pantograph-catenary simulator and Gymnasium environments for active control.
+
+Public API (heavy optional packages such as python-control, torch and stable-baselines3 are never
+imported here):
+
+* :func:`simulate`, :class:`Simulator`, :class:`SimulationResult`: the exact full-order simulator;
+* :func:`load_catenary`, :func:`load_pantograph`: configs by name or path;
+* :func:`build_catenary_model`: the static state (dropper positions, lengths, tensions, contact-wire
+  height, static elasticity) and FE matrices of a catenary;
+* :mod:`pantogym.metrics`: EN 50317/50318 statistics and EN 50367 checks.
+"""
+
+from .catenary import CatenaryModel, build_catenary_model
+from .config import CatenaryConfig, ConfigError, PantographConfig, load_catenary, load_pantograph
+from .metrics import contact_statistics, en50367_checks
+from .simulator import DEFAULT_DT_S, SimulationError, SimulationResult, Simulator, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CatenaryConfig",
+    "CatenaryModel",
+    "ConfigError",
+    "DEFAULT_DT_S",
+    "PantographConfig",
+    "SimulationError",
+    "SimulationResult",
+    "Simulator",
+    "build_catenary_model",
+    "contact_statistics",
+    "en50367_checks",
+    "load_catenary",
+    "load_pantograph",
+    "simulate",
+]

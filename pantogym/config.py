@@ -16,12 +16,14 @@ import hashlib
 import json
 import math
 import os
-import tomllib
 import types
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+
+import tomllib
 
 __all__ = [
     "ConfigError",
@@ -92,9 +94,7 @@ class Spans:
     """The spans of the section, between consecutive supports."""
 
     count: int = _f(_at_least_one, doc="number of spans in the section")
-    length_m: float | tuple[float, ...] = _f(
-        _positive, doc="span length in m: one value for every span, or one per span"
-    )
+    length_m: float | tuple[float, ...] = _f(_positive, doc="span length in m: one value for every span, or one per span")
 
 
 @dataclass(frozen=True)
@@ -103,9 +103,7 @@ class Wire:
 
     tension_n: float = _f(_positive, doc="axial tension in N")
     linear_mass_kg_per_m: float = _f(_positive, doc="mass per unit length in kg/m")
-    bending_stiffness_n_m2: float = _f(
-        _non_negative, default=0.0, doc="EI in N m^2; 0 models a taut string"
-    )
+    bending_stiffness_n_m2: float = _f(_non_negative, default=0.0, doc="EI in N m^2; 0 models a taut string")
 
 
 @dataclass(frozen=True)
@@ -114,8 +112,7 @@ class Droppers:
 
     positions_m: tuple[float, ...] | tuple[tuple[float, ...], ...] = _f(
         _positive,
-        doc="distance of each dropper from the span's first support in m: one list for every "
-        "span, or one list per span",
+        doc="distance of each dropper from the span's first support in m: one list for every span, or one list per span",
     )
     stiffness_n_per_m: float = _f(_positive, doc="axial stiffness in tension in N/m; none in compression")
     linear_mass_kg_per_m: float = _f(_non_negative, default=0.0, doc="dropper mass per length in kg/m")
@@ -135,9 +132,7 @@ class MessengerSupport:
     """Messenger wire supports at the masts."""
 
     rigid: bool = _f(None, default=True, doc="true: the messenger is held fixed at each support")
-    stiffness_n_per_m: float = _f(
-        _positive, default=5.0e5, doc="vertical spring stiffness in N/m when not rigid"
-    )
+    stiffness_n_per_m: float = _f(_positive, default=5.0e5, doc="vertical spring stiffness in N/m when not rigid")
 
 
 @dataclass(frozen=True)
@@ -231,17 +226,11 @@ class CatenaryConfig:
         where = self.source
         count = self.spans.count
         if isinstance(self.spans.length_m, tuple) and len(self.spans.length_m) != count:
-            raise ConfigError(
-                f"{where}: [spans] length_m: must have one value per span (count = {count}), "
-                f"got {len(self.spans.length_m)}"
-            )
+            raise ConfigError(f"{where}: [spans] length_m: must have one value per span (count = {count}), got {len(self.spans.length_m)}")
         positions = self.droppers.positions_m
         per_span = bool(positions) and isinstance(positions[0], tuple)
         if per_span and len(positions) != count:
-            raise ConfigError(
-                f"{where}: [droppers] positions_m: must hold one list per span (count = {count}), "
-                f"got {len(positions)}"
-            )
+            raise ConfigError(f"{where}: [droppers] positions_m: must hold one list per span (count = {count}), got {len(positions)}")
         for span, length in enumerate(self.span_lengths_m):
             in_span = self.dropper_positions_in_span_m(span)
             if not in_span:
@@ -253,10 +242,7 @@ class CatenaryConfig:
                         f"{span + 1} (must be strictly between 0 and its length {length} m)"
                     )
             if list(in_span) != sorted(set(in_span)):
-                raise ConfigError(
-                    f"{where}: [droppers] positions_m: positions in span {span + 1} must be strictly "
-                    "increasing"
-                )
+                raise ConfigError(f"{where}: [droppers] positions_m: positions in span {span + 1} must be strictly increasing")
         ev = self.evaluation
         if not 1 <= ev.first_span <= ev.last_span <= count:
             raise ConfigError(
@@ -264,9 +250,7 @@ class CatenaryConfig:
                 f"last_span <= spans.count = {count}, got {ev.first_span}..{ev.last_span}"
             )
         if self.presag.mid_span_m >= self.encumbrance_m:
-            raise ConfigError(
-                f"{where}: [presag] mid_span_m: must be smaller than encumbrance_m = {self.encumbrance_m}"
-            )
+            raise ConfigError(f"{where}: [presag] mid_span_m: must be smaller than encumbrance_m = {self.encumbrance_m}")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -326,9 +310,7 @@ class PantographConfig:
         if len(set(names)) != len(names):
             raise ConfigError(f"{where}: [[masses]] name: names must be unique, got {names}")
         if self.masses[0].stiffness_n_per_m <= 0:
-            raise ConfigError(
-                f"{where}: [[masses]] stiffness_n_per_m: the lowest mass needs a spring to the roof > 0"
-            )
+            raise ConfigError(f"{where}: [[masses]] stiffness_n_per_m: the lowest mass needs a spring to the roof > 0")
         for key, target in (("uplift.applied_to", self.uplift.applied_to), ("actuator_applied_to", self.actuator_applied_to)):
             if target not in names:
                 raise ConfigError(f"{where}: {key}: must name one of the masses {names}, got {target!r}")
@@ -361,8 +343,7 @@ def _resolve(name_or_path: str | os.PathLike[str], kind: str) -> Path:
     named = config_dir() / kind / f"{name_or_path}.toml"
     if not named.is_file():
         raise ConfigError(
-            f"unknown {kind} config {str(name_or_path)!r}: not a file, and not one of "
-            f"{available_configs(kind)} in {config_dir() / kind}"
+            f"unknown {kind} config {str(name_or_path)!r}: not a file, and not one of {available_configs(kind)} in {config_dir() / kind}"
         )
     return named
 
@@ -457,12 +438,12 @@ def _load(cls: Any, name_or_path: Any, kind: str) -> Any:
     return config
 
 
-def load_catenary(name_or_path: "str | os.PathLike[str] | CatenaryConfig") -> CatenaryConfig:
+def load_catenary(name_or_path: str | os.PathLike[str] | CatenaryConfig) -> CatenaryConfig:
     """Load and validate a catenary config given by name, path, or as an already loaded config."""
     return _load(CatenaryConfig, name_or_path, "catenary")
 
 
-def load_pantograph(name_or_path: "str | os.PathLike[str] | PantographConfig") -> PantographConfig:
+def load_pantograph(name_or_path: str | os.PathLike[str] | PantographConfig) -> PantographConfig:
     """Load and validate a pantograph config given by name, path, or as an already loaded config."""
     return _load(PantographConfig, name_or_path, "pantograph")
 

@@ -57,7 +57,7 @@ class PantographModel:
         return z, float(force)
 
 
-def build_pantograph_model(pantograph: "str | os.PathLike[str] | PantographConfig", speed_kmh: float) -> PantographModel:
+def build_pantograph_model(pantograph: str | os.PathLike[str] | PantographConfig, speed_kmh: float) -> PantographModel:
     """Matrices of the pantograph chain and its uplift force at ``speed_kmh``."""
     config = load_pantograph(pantograph)
     n_m = len(config.masses)

@@ -4,7 +4,7 @@
 control interval at a time with an actuator force per pantograph (what the environments do).
 
 Pantographs run on the same wire at the same speed. Pantograph 0 leads: it starts at
-``(n_pantographs - 1) * spacing_m`` from the section's first support, pantograph i starts
+``start_m + (n_pantographs - 1) * spacing_m`` from the section's first support, pantograph i starts
 ``i * spacing_m`` behind it, and the run ends when the leading one reaches the last support.
 Every pantograph starts at rest in static equilibrium against the wire's static height at its
 starting point; the catenary starts in its static state.
@@ -80,7 +80,12 @@ class SimulationResult:
         """EN 50318 statistics per pantograph (keys of ``pantogym validate --json``)."""
         return [
             contact_statistics(
-                self.dt_s, self.position_m[p], self.contact_force_n[p], self.support_uplift_m, self.support_x_m, self.evaluation_range_m
+                self.dt_s,
+                self.position_m[p],
+                self.contact_force_n[p],
+                self.support_uplift_m,
+                self.support_x_m,
+                self.evaluation_range_m,
             )
             for p in range(self.n_pantographs)
         ]
@@ -104,6 +109,7 @@ class Simulator:
             ``allow_supercritical`` is set.
         n_pantographs: number of pantographs on the wire.
         spacing_m: distance between consecutive pantographs in m.
+        start_m: starting position of the last pantograph in m (0: the section's first support).
         dt_s: physics time step in s.
         record: keep the time histories (needed for :meth:`result`); False keeps none.
         allow_supercritical: explicit opt-in for speeds at or above the wave speed.
@@ -111,12 +117,13 @@ class Simulator:
 
     def __init__(
         self,
-        catenary: "str | os.PathLike[str] | CatenaryConfig",
-        pantograph: "str | os.PathLike[str] | PantographConfig",
+        catenary: str | os.PathLike[str] | CatenaryConfig,
+        pantograph: str | os.PathLike[str] | PantographConfig,
         speed_kmh: float,
         *,
         n_pantographs: int = 1,
         spacing_m: float = 200.0,
+        start_m: float = 0.0,
         dt_s: float = DEFAULT_DT_S,
         record: bool = True,
         allow_supercritical: bool = False,
@@ -137,11 +144,13 @@ class Simulator:
                 f"(sqrt(tension / linear mass) of {config.source}); pass allow_supercritical=True to run it anyway"
             )
         length = config.section_length_m
-        lead_start = (n_pantographs - 1) * (spacing_m if n_pantographs > 1 else 0.0)
+        if not (isinstance(start_m, (int, float, np.integer, np.floating)) and math.isfinite(start_m) and start_m >= 0):
+            raise ValueError(f"start_m must be a finite number >= 0, got {start_m!r}")
+        lead_start = float(start_m) + (n_pantographs - 1) * (spacing_m if n_pantographs > 1 else 0.0)
         if lead_start >= length:
             raise ValueError(
-                f"spacing_m = {spacing_m}: {n_pantographs} pantographs span {lead_start} m, longer than the "
-                f"section ({length} m of {config.source})"
+                f"start_m = {start_m}, spacing_m = {spacing_m}: the leading pantograph would start at {lead_start} m, "
+                f"at or beyond the end of the section ({length} m of {config.source})"
             )
         self.speed_kmh = speed_kmh
         self.speed_m_per_s = speed_kmh / 3.6
@@ -165,7 +174,7 @@ class Simulator:
         self._s_taut = cat.stiffness_band + a1 * self._damping_band + a0 * cat.mass_band
         p_effective = pan.stiffness + a1 * pan.damping + a0 * pan.mass
         self._p_effective_inverse = np.linalg.inv(p_effective)
-        self._scalars = np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s])
+        self._scalars = np.array([dt, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s])
         n_d = len(cat.dropper_x_m)
         self._u = np.zeros(n)
         self._v = np.zeros(n)
@@ -228,9 +237,12 @@ class Simulator:
         return self._slack.copy()
 
     @property
-    def wire_displacement_m(self) -> np.ndarray:
-        """Current catenary DOF displacements from the static state (copy)."""
-        return self._u.copy()
+    def catenary_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Catenary DOF displacements (m, rad) from the static state and their rates (copies).
+
+        DOF numbering: ``self.catenary.contact_dofs`` / ``messenger_dofs``.
+        """
+        return self._u.copy(), self._v.copy()
 
     @property
     def diagnostics(self) -> dict[str, int]:
@@ -243,21 +255,19 @@ class Simulator:
         }
 
     # -- stepping --------------------------------------------------------------------------
-    def _actuator_array(self, actuator_force_n: "float | np.ndarray | None") -> np.ndarray:
+    def _actuator_array(self, actuator_force_n: float | np.ndarray | None) -> np.ndarray:
         if actuator_force_n is None:
             return np.zeros(self.n_pantographs)
         forces = np.asarray(actuator_force_n, dtype=float)
         if forces.ndim == 0:
             forces = np.full(self.n_pantographs, float(forces))
         if forces.shape != (self.n_pantographs,):
-            raise ValueError(
-                f"actuator_force_n must be a number or have shape ({self.n_pantographs},), got shape {forces.shape}"
-            )
+            raise ValueError(f"actuator_force_n must be a number or have shape ({self.n_pantographs},), got shape {forces.shape}")
         if not np.all(np.isfinite(forces)):
             raise ValueError(f"actuator_force_n must be finite, got {forces.tolist()}")
         return forces
 
-    def step(self, actuator_force_n: "float | np.ndarray | None" = None, n_steps: int = 1) -> np.ndarray:
+    def step(self, actuator_force_n: float | np.ndarray | None = None, n_steps: int = 1) -> np.ndarray:
         """Advance ``n_steps`` physics steps with the actuator force (N, per pantograph) held.
 
         Returns the contact force of each pantograph at the last step in N.
@@ -266,8 +276,7 @@ class Simulator:
             raise ValueError(f"n_steps must be >= 1, got {n_steps}")
         if n_steps > self.steps_left:
             raise SimulationError(
-                f"cannot advance {n_steps} steps: only {self.steps_left} are left before the leading pantograph "
-                "leaves the section"
+                f"cannot advance {n_steps} steps: only {self.steps_left} are left before the leading pantograph leaves the section"
             )
         forces = self._actuator_array(actuator_force_n)
         start = self.step_index
@@ -280,21 +289,55 @@ class Simulator:
         else:
             if self._scratch is None or self._scratch[0].shape[1] < n_steps:
                 n_s = len(self.catenary.support_x_m)
-                self._scratch = (np.zeros((self.n_pantographs, n_steps)), np.zeros((n_s, n_steps)), np.zeros((self.n_pantographs, n_steps)))
+                self._scratch = (
+                    np.zeros((self.n_pantographs, n_steps)),
+                    np.zeros((n_s, n_steps)),
+                    np.zeros((self.n_pantographs, n_steps)),
+                )
             out = tuple(a[:, :n_steps] for a in self._scratch)  # type: ignore[assignment]
         cat, pan = self.catenary, self.pantograph
         status = advance_exact(
-            n_steps, forces,
-            self._u, self._v, self._a, self._slack, self._factor, self._factor_slack, self._columns,
-            self._column_element, self._int_state,
-            self._z, self._zv, self._za, self._force,
-            self._s_taut, cat.mass_band, self._damping_band, cat.dropper_contact_dof, cat.dropper_messenger_dof,
-            cat.dropper_stiffness_n_per_m, cat.dropper_tension_n,
-            cat.station_x_m, cat.contact_dofs, cat.contact_height_m, cat.contact_slope, cat.contact_is_beam,
+            n_steps,
+            forces,
+            self._u,
+            self._v,
+            self._a,
+            self._slack,
+            self._factor,
+            self._factor_slack,
+            self._columns,
+            self._column_element,
+            self._int_state,
+            self._z,
+            self._zv,
+            self._za,
+            self._force,
+            self._s_taut,
+            cat.mass_band,
+            self._damping_band,
+            cat.dropper_contact_dof,
+            cat.dropper_messenger_dof,
+            cat.dropper_stiffness_n_per_m,
+            cat.dropper_tension_n,
+            cat.station_x_m,
+            cat.contact_dofs,
+            cat.contact_height_m,
+            cat.contact_slope,
+            cat.contact_is_beam,
             cat.support_contact_dof,
-            pan.mass, pan.stiffness, pan.damping, self._p_effective_inverse, pan.static_force_n, pan.actuator_mass,
-            self.start_x_m, self._scalars,
-            self._work, out[0], out[1], out[2], self._diagnostics,
+            pan.mass,
+            pan.stiffness,
+            pan.damping,
+            self._p_effective_inverse,
+            pan.static_force_n,
+            pan.actuator_mass,
+            self.start_x_m,
+            self._scalars,
+            self._work,
+            out[0],
+            out[1],
+            out[2],
+            self._diagnostics,
         )
         if status != STATUS_OK:
             what = "a non-finite state" if status == STATUS_NOT_FINITE else "a system that is not positive definite"
@@ -302,7 +345,7 @@ class Simulator:
         self._last_actuator = forces
         return self._force.copy()
 
-    def run(self, actuator_force_n: "float | np.ndarray | None" = None, *, progress: bool | None = None) -> SimulationResult:
+    def run(self, actuator_force_n: float | np.ndarray | None = None, *, progress: bool | None = None) -> SimulationResult:
         """Run to the end of the section with a constant actuator force and return the records."""
         if progress is None:
             progress = sys.stderr.isatty()
@@ -341,14 +384,15 @@ class Simulator:
 
 
 def simulate(
-    catenary: "str | os.PathLike[str] | CatenaryConfig",
-    pantograph: "str | os.PathLike[str] | PantographConfig",
+    catenary: str | os.PathLike[str] | CatenaryConfig,
+    pantograph: str | os.PathLike[str] | PantographConfig,
     speed_kmh: float,
     *,
     n_pantographs: int = 1,
     spacing_m: float = 200.0,
+    start_m: float = 0.0,
     dt_s: float = DEFAULT_DT_S,
-    actuator_force_n: "float | np.ndarray | None" = None,
+    actuator_force_n: float | np.ndarray | None = None,
     allow_supercritical: bool = False,
     progress: bool | None = None,
 ) -> SimulationResult:
@@ -359,7 +403,13 @@ def simulate(
     See :class:`Simulator` for the other arguments and :class:`SimulationResult` for the output.
     """
     sim = Simulator(
-        catenary, pantograph, speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m, dt_s=dt_s,
+        catenary,
+        pantograph,
+        speed_kmh,
+        n_pantographs=n_pantographs,
+        spacing_m=spacing_m,
+        start_m=start_m,
+        dt_s=dt_s,
         allow_supercritical=allow_supercritical,
     )
     return sim.run(actuator_force_n, progress=progress)

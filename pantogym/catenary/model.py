@@ -245,12 +245,18 @@ def _build(config: CatenaryConfig) -> dict[str, np.ndarray]:
         contact_loads[s_sup[1:-1]] -= config.steady_arm.mass_kg * GRAVITY_M_PER_S2
         prescribed = {int(s): float(h) for s, h in zip(s_drop, design_at_droppers)}
         prescribed.update({int(s): 0.0 for s in s_sup})
-        y_c, slope_c, reaction_c = _wire_static(stations, cw.tension_n, cw.linear_mass_kg_per_m, cw.bending_stiffness_n_m2, contact_loads, prescribed)
+        y_c, slope_c, reaction_c = _wire_static(
+            stations, cw.tension_n, cw.linear_mass_kg_per_m, cw.bending_stiffness_n_m2, contact_loads, prescribed
+        )
         dropper_tension = reaction_c[s_drop]
         messenger_loads = np.zeros(n_st)
         messenger_loads[s_drop] -= dropper_tension + (dr.clamp_mass_messenger_kg + half_dropper_mass) * GRAVITY_M_PER_S2
         y_m, _, _ = _wire_static(
-            stations, mw.tension_n, mw.linear_mass_kg_per_m, mw.bending_stiffness_n_m2, messenger_loads,
+            stations,
+            mw.tension_n,
+            mw.linear_mass_kg_per_m,
+            mw.bending_stiffness_n_m2,
+            messenger_loads,
             {int(s): config.encumbrance_m for s in s_sup},
         )
         new_length = y_m[s_drop] - y_c[s_drop]
@@ -357,7 +363,7 @@ def _cache_key(config: CatenaryConfig) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-def build_catenary_model(catenary: "str | os.PathLike[str] | CatenaryConfig", *, use_cache: bool = True) -> CatenaryModel:
+def build_catenary_model(catenary: str | os.PathLike[str] | CatenaryConfig, *, use_cache: bool = True) -> CatenaryModel:
     """Build (or load from the disk cache) the static state and FE matrices of a catenary.
 
     The cache is keyed by a hash of the config's physical content and the model version; set

@@ -90,18 +90,50 @@ def advance_exact(
     n_steps,
     actuator_force_n,
     # catenary state
-    u, v, acc, slack, factor, factor_slack, columns, column_element, int_state,
+    u,
+    v,
+    acc,
+    slack,
+    factor,
+    factor_slack,
+    columns,
+    column_element,
+    int_state,
     # pantograph state
-    z, zv, za, contact_force_n,
+    z,
+    zv,
+    za,
+    contact_force_n,
     # catenary parameters
-    s_taut, mass_band, damping_band, dropper_c, dropper_m, dropper_k, dropper_t0,
-    station_x, contact_dofs, contact_height, contact_slope, is_beam, support_dofs,
+    s_taut,
+    mass_band,
+    damping_band,
+    dropper_c,
+    dropper_m,
+    dropper_k,
+    dropper_t0,
+    station_x,
+    contact_dofs,
+    contact_height,
+    contact_slope,
+    is_beam,
+    support_dofs,
     # pantograph parameters
-    p_mass, p_stiffness, p_damping, p_effective_inverse, p_static_force, actuator_mass, start_x,
-    # scalars: dt_s, alpha_per_s, beta_s, contact_stiffness_n_per_m, speed_m_per_s
+    p_mass,
+    p_stiffness,
+    p_damping,
+    p_effective_inverse,
+    p_static_force,
+    actuator_mass,
+    start_x,
+    # scalars: dt_s, Rayleigh beta_s, contact_stiffness_n_per_m, speed_m_per_s
     scalars,
     # work arrays and outputs
-    work, force_out, uplift_out, head_out, diagnostics,
+    work,
+    force_out,
+    uplift_out,
+    head_out,
+    diagnostics,
 ):
     """Advance ``n_steps`` physics steps with the actuator forces held; returns a STATUS_* code.
 
@@ -110,10 +142,9 @@ def advance_exact(
     ``i`` of ``force_out`` (n_p, n_steps), ``uplift_out`` (n_supports, n_steps), ``head_out``.
     """
     dt = scalars[0]
-    alpha = scalars[1]
-    beta_r = scalars[2]
-    k_c = scalars[3]
-    speed = scalars[4]
+    beta_r = scalars[1]
+    k_c = scalars[2]
+    speed = scalars[3]
     a0 = 4.0 / (dt * dt)
     a1 = 2.0 / dt
     a2 = 4.0 / dt
@@ -159,14 +190,14 @@ def advance_exact(
                 qp2[j] = a1 * z[p, j] + zv[p, j]
             for j in range(n_m):
                 s = p_static_force[j]
-                for l in range(n_m):
-                    s += p_mass[j, l] * qp1[l] + p_damping[j, l] * qp2[l]
+                for q in range(n_m):
+                    s += p_mass[j, q] * qp1[q] + p_damping[j, q] * qp2[q]
                 rp[j] = s
             rp[actuator_mass] += actuator_force_n[p]
             for j in range(n_m):
                 s = 0.0
-                for l in range(n_m):
-                    s += p_effective_inverse[j, l] * rp[l]
+                for q in range(n_m):
+                    s += p_effective_inverse[j, q] * rp[q]
                 z0[p, j] = s
             h_head[p] = p_effective_inverse[head, head]
             x = start_x[p] + speed * t
@@ -175,8 +206,10 @@ def advance_exact(
             elements[p] = e
             if is_beam:
                 static_height[p] = (
-                    cvals[p, 0] * contact_height[e] + cvals[p, 1] * contact_slope[e]
-                    + cvals[p, 2] * contact_height[e + 1] + cvals[p, 3] * contact_slope[e + 1]
+                    cvals[p, 0] * contact_height[e]
+                    + cvals[p, 1] * contact_slope[e]
+                    + cvals[p, 2] * contact_height[e + 1]
+                    + cvals[p, 3] * contact_slope[e + 1]
                 )
             else:
                 static_height[p] = cvals[p, 0] * contact_height[e] + cvals[p, 1] * contact_height[e + 1]

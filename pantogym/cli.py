@@ -1,0 +1,261 @@
+"""The ``pantogym`` command: validate, simulate, static, convergence, bench."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .config import ConfigError
+
+OK = "pass"
+FAIL = "FAIL"
+
+
+def _table(headers: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(headers)]
+    line = "  ".join(h.ljust(w) for h, w in zip(headers, widths))
+    sep = "  ".join("-" * w for w in widths)
+    body = ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
+    return "\n".join([line, sep, *body])
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from .validation import validate_en50318
+
+    results, checks = validate_en50318(progress=False if args.json else None)
+    failed = [c for c in checks if not c.passed]
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        rows = [[str(c.speed_kmh), c.quantity, f"{c.value:.2f}", f"{c.low:g} .. {c.high:g}", OK if c.passed else FAIL] for c in checks]
+        print("EN 50318:2002 reference model (catenary and pantograph en50318-2002)")
+        print(_table(["km/h", "quantity", "value", "accepted", "result"], rows))
+        print(f"\n{len(checks) - len(failed)} of {len(checks)} quantities inside the accepted ranges")
+    return 1 if failed else 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .metrics import en50367_checks
+    from .simulator import simulate
+
+    result = simulate(
+        args.catenary,
+        args.pantograph,
+        args.speed,
+        n_pantographs=args.pantographs,
+        spacing_m=args.spacing,
+        dt_s=args.dt,
+        allow_supercritical=args.allow_supercritical,
+        progress=False if args.json else None,
+    )
+    stats = result.statistics()
+    if args.json:
+        print(json.dumps({"pantographs": stats, "diagnostics": result.diagnostics}, indent=2))
+    else:
+        keys = list(stats[0])
+        rows = [[k] + [f"{s[k]:.2f}" for s in stats] for k in keys]
+        headers = ["quantity"] + [f"pantograph {p + 1}" for p in range(len(stats))]
+        print(
+            f"{result.catenary} / {result.pantograph} at {args.speed:g} km/h, evaluation section "
+            f"{result.evaluation_range_m[0]:g}-{result.evaluation_range_m[1]:g} m"
+        )
+        print(_table(headers, rows))
+        print("\nEN 50367 checks")
+        for p, s in enumerate(stats):
+            checks = en50367_checks(s)
+            print(f"  pantograph {p + 1}: " + ", ".join(f"{k}: {OK if v else FAIL}" for k, v in checks.items()))
+    if args.plot:
+        from .plotting import plot_result
+
+        plot_result(result, args.plot)
+        if not args.json:
+            print(f"\nplot written to {args.plot}")
+    return 0
+
+
+def _cmd_static(args: argparse.Namespace) -> int:
+    from .catenary import build_catenary_model
+
+    model = build_catenary_model(args.catenary)
+    config = model.config
+    span = args.span - 1
+    if not 0 <= span < config.spans.count:
+        raise ConfigError(f"--span {args.span}: the catenary has spans 1..{config.spans.count}")
+    x0, x1 = config.support_positions_m[span], config.support_positions_m[span + 1]
+    in_span = (model.dropper_x_m > x0) & (model.dropper_x_m < x1)
+    x = np.linspace(x0, x1, 49)
+    elasticity = model.static_elasticity_mm_per_n(x)
+    data = {
+        "catenary": config.name,
+        "span": args.span,
+        "dropper_position_in_span_m": (model.dropper_x_m[in_span] - x0).tolist(),
+        "dropper_length_m": model.dropper_length_m[in_span].tolist(),
+        "dropper_tension_n": model.dropper_tension_n[in_span].tolist(),
+        "elasticity_position_in_span_m": (x - x0).tolist(),
+        "elasticity_mm_per_n": elasticity.tolist(),
+        "contact_wire_height_mm": (1e3 * model.contact_wire_height_m(x)).tolist(),
+        "mean_stiffness_n_per_m": float(1e3 / np.mean(elasticity)),
+        "uniformity": float((elasticity.max() - elasticity.min()) / (elasticity.max() + elasticity.min())),
+    }
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    print(f"{config.name}: static state of span {args.span} ({x0:g}-{x1:g} m)")
+    rows = [
+        [f"{p:.2f}", f"{length:.3f}", f"{t:.1f}"]
+        for p, length, t in zip(data["dropper_position_in_span_m"], data["dropper_length_m"], data["dropper_tension_n"])
+    ]
+    print(_table(["dropper at (m)", "length (m)", "static tension (N)"], rows))
+    rows = [
+        [f"{p:.2f}", f"{e:.3f}", f"{h:.1f}"]
+        for p, e, h in zip(data["elasticity_position_in_span_m"][::4], elasticity[::4], data["contact_wire_height_mm"][::4])
+    ]
+    print()
+    print(_table(["x in span (m)", "elasticity (mm/N)", "static height (mm)"], rows))
+    print(
+        f"\nmean stiffness {data['mean_stiffness_n_per_m']:.0f} N/m, uniformity (e_max - e_min)/(e_max + e_min) "
+        f"{100 * data['uniformity']:.1f} %"
+    )
+    if args.plot:
+        from .plotting import plot_elasticity
+
+        plot_elasticity(x, elasticity, np.array([x0, x1]), f"{config.name}: static elasticity, span {args.span}", args.plot)
+        print(f"plot written to {args.plot}")
+    return 0
+
+
+def _cmd_convergence(args: argparse.Namespace) -> int:
+    from .studies import convergence_study
+
+    rows = convergence_study(progress=False if args.json else None)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    table = []
+    for r in rows:
+        change = "" if "sigma_change_pct" not in r else f"{r['sigma_change_pct']:+.2f} % / {r['uplift_change_mm']:+.2f} mm"
+        table.append(
+            [
+                f"{r['catenary']} {r['speed_kmh']:g}",
+                r["variant"],
+                f"{r['element_length_m']:g}",
+                f"{r['dt_s']:.2e}",
+                f"{r['fm']:.2f}",
+                f"{r['sigma']:.2f}",
+                f"{r['max']:.2f}",
+                f"{r['min']:.2f}",
+                f"{r['uplift_support_mm']:.2f}",
+                change,
+            ]
+        )
+    print(_table(["case (km/h)", "variant", "h (m)", "dt (s)", "Fm", "sigma", "max", "min", "uplift mm", "d sigma / d uplift"], table))
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .simulator import DEFAULT_DT_S
+    from .studies import bench_exact
+
+    dts = [DEFAULT_DT_S] + ([args.dt] if args.dt and args.dt != DEFAULT_DT_S else [])
+    rows = [bench_exact(dt_s=dt, repeats=args.repeats).summary() for dt in dts]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    table = []
+    for r in rows:
+        rt, sps, wall = r["realtime_factor"], r["steps_per_s"], r["wall_s"]
+        table.append(
+            [
+                r["model"],
+                f"{r['catenary']} {r['speed_kmh']:g}",
+                f"{r['dt_s']:.1e}",
+                str(r["n_dofs"]),
+                str(r["physics_steps"]),
+                f"{r['first_call_s']:.2f}",
+                f"{wall['min']:.3f} / {wall['median']:.3f} / {wall['max']:.3f}",
+                f"{rt['min']:.1f} / {rt['median']:.1f} / {rt['max']:.1f}",
+                f"{sps['median']:.0f}",
+            ]
+        )
+    print(
+        _table(
+            [
+                "model",
+                "case (km/h)",
+                "dt (s)",
+                "DOFs",
+                "steps",
+                "first call (s)",
+                "wall min/med/max (s)",
+                "real-time factor min/med/max",
+                "steps/s (median)",
+            ],
+            table,
+        )
+    )
+    print(f"\n{args.repeats} timed passes each after a warm-up call; one core; no history recorded.")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pantogym", description="Pantograph-catenary simulator and environments.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("validate", help="EN 50318:2002 conformity at 250 and 300 km/h (exit 1 if any quantity fails)")
+    p.add_argument("--json", action="store_true", help="print the statistics as one JSON object")
+    p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser("simulate", help="simulate a pass and print the statistics per pantograph")
+    p.add_argument("--catenary", default="en50318-2002", help="catenary config name or TOML path")
+    p.add_argument("--pantograph", default="en50318-2002", help="pantograph config name or TOML path")
+    p.add_argument("--speed", type=float, required=True, help="speed in km/h")
+    p.add_argument("--pantographs", type=int, default=1, help="number of pantographs")
+    p.add_argument("--spacing", type=float, default=200.0, help="spacing between pantographs in m")
+    p.add_argument("--dt", type=float, default=None, help="physics time step in s (default: the validated one)")
+    p.add_argument("--allow-supercritical", action="store_true", help="allow a speed at or above the wave speed")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="plot contact force along the track and support uplift")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("static", help="static state of a span: dropper lengths and tensions, elasticity")
+    p.add_argument("--catenary", default="en50318-2002", help="catenary config name or TOML path")
+    p.add_argument("--span", type=int, default=5, help="span number (1-based)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="plot the elasticity along the span")
+    p.set_defaults(func=_cmd_static)
+
+    p = sub.add_parser("convergence", help="convergence in element length and time step on the validation cases")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_convergence)
+
+    p = sub.add_parser("bench", help="speed of every model on the EN 50318 case at 300 km/h")
+    p.add_argument("--repeats", type=int, default=5, help="timed passes per row")
+    p.add_argument(
+        "--dt",
+        type=float,
+        default=7.0e-4,
+        help="a second, coarser time step to time (default 7e-4 s: the largest within 2 %% of a fine run)",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if getattr(args, "dt", "unset") is None:
+        from .simulator import DEFAULT_DT_S
+
+        args.dt = DEFAULT_DT_S
+    try:
+        return args.func(args)
+    except (ConfigError, ValueError) as exc:
+        print(f"pantogym {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
