@@ -98,8 +98,12 @@ class CatenaryModel:
         return self.mass_band.shape[0] - 1
 
     # -- geometry at arbitrary points ------------------------------------------------------
-    def _contact_shape(self, x_m: float) -> tuple[np.ndarray, np.ndarray, int, float]:
-        """DOFs and shape-function values of the contact wire's w at x, plus the element and xi."""
+    def contact_interpolation(self, x_m: float) -> tuple[np.ndarray, np.ndarray, int, float]:
+        """How the contact wire's height at x follows from the DOFs: w(x) = values @ u[dofs].
+
+        Returns the DOF indices (-1 for a fixed DOF, whose value is 0), the shape-function values,
+        the element index and the local coordinate in [0, 1].
+        """
         xs = self.station_x_m
         if not xs[0] <= x_m <= xs[-1]:
             raise ValueError(f"x = {x_m} m lies outside the section [{xs[0]}, {xs[-1]}] m")
@@ -119,7 +123,7 @@ class CatenaryModel:
         xs = np.atleast_1d(np.asarray(x_m, dtype=float))
         out = np.empty_like(xs)
         for i, x in enumerate(xs):
-            _, values, e, _ = self._contact_shape(float(x))
+            _, values, e, _ = self.contact_interpolation(float(x))
             if self.contact_is_beam:
                 nodal = np.array([self.contact_height_m[e], self.contact_slope[e], self.contact_height_m[e + 1], self.contact_slope[e + 1]])
             else:
@@ -136,7 +140,7 @@ class CatenaryModel:
         rhs = np.zeros((self.n_dofs, len(xs)))
         shapes = []
         for i, x in enumerate(xs):
-            dofs, values, _, _ = self._contact_shape(float(x))
+            dofs, values, _, _ = self.contact_interpolation(float(x))
             keep = dofs >= 0
             rhs[dofs[keep], i] = values[keep]
             shapes.append((dofs[keep], values[keep]))
