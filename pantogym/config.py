@@ -226,31 +226,31 @@ class CatenaryConfig:
         where = self.source
         count = self.spans.count
         if isinstance(self.spans.length_m, tuple) and len(self.spans.length_m) != count:
-            raise ConfigError(f"{where}: [spans] length_m: must have one value per span (count = {count}), got {len(self.spans.length_m)}")
+            raise ConfigError(f"{where}: spans.length_m: must have one value per span (count = {count}), got {len(self.spans.length_m)}")
         positions = self.droppers.positions_m
         per_span = bool(positions) and isinstance(positions[0], tuple)
         if per_span and len(positions) != count:
-            raise ConfigError(f"{where}: [droppers] positions_m: must hold one list per span (count = {count}), got {len(positions)}")
+            raise ConfigError(f"{where}: droppers.positions_m: must hold one list per span (count = {count}), got {len(positions)}")
         for span, length in enumerate(self.span_lengths_m):
             in_span = self.dropper_positions_in_span_m(span)
             if not in_span:
-                raise ConfigError(f"{where}: [droppers] positions_m: span {span + 1} has no dropper")
+                raise ConfigError(f"{where}: droppers.positions_m: span {span + 1} has no dropper")
             for x in in_span:
                 if not 0.0 < x < length:
                     raise ConfigError(
-                        f"{where}: [droppers] positions_m: dropper at {x} m lies outside span "
+                        f"{where}: droppers.positions_m: dropper at {x} m lies outside span "
                         f"{span + 1} (must be strictly between 0 and its length {length} m)"
                     )
             if list(in_span) != sorted(set(in_span)):
-                raise ConfigError(f"{where}: [droppers] positions_m: positions in span {span + 1} must be strictly increasing")
+                raise ConfigError(f"{where}: droppers.positions_m: positions in span {span + 1} must be strictly increasing")
         ev = self.evaluation
         if not 1 <= ev.first_span <= ev.last_span <= count:
             raise ConfigError(
-                f"{where}: [evaluation] first_span/last_span: must satisfy 1 <= first_span <= "
+                f"{where}: evaluation.first_span/last_span: must satisfy 1 <= first_span <= "
                 f"last_span <= spans.count = {count}, got {ev.first_span}..{ev.last_span}"
             )
         if self.presag.mid_span_m >= self.encumbrance_m:
-            raise ConfigError(f"{where}: [presag] mid_span_m: must be smaller than encumbrance_m = {self.encumbrance_m}")
+            raise ConfigError(f"{where}: presag.mid_span_m: must be smaller than encumbrance_m = {self.encumbrance_m}")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -305,12 +305,12 @@ class PantographConfig:
     def _validate(self) -> None:
         where = self.source
         if not self.masses:
-            raise ConfigError(f"{where}: [[masses]]: at least one mass is required")
+            raise ConfigError(f"{where}: masses: at least one mass is required")
         names = [m.name for m in self.masses]
         if len(set(names)) != len(names):
-            raise ConfigError(f"{where}: [[masses]] name: names must be unique, got {names}")
+            raise ConfigError(f"{where}: masses.name: names must be unique, got {names}")
         if self.masses[0].stiffness_n_per_m <= 0:
-            raise ConfigError(f"{where}: [[masses]] stiffness_n_per_m: the lowest mass needs a spring to the roof > 0")
+            raise ConfigError(f"{where}: masses[0].stiffness_n_per_m: the lowest mass needs a spring to the roof > 0")
         for key, target in (("uplift.applied_to", self.uplift.applied_to), ("actuator_applied_to", self.actuator_applied_to)):
             if target not in names:
                 raise ConfigError(f"{where}: {key}: must name one of the masses {names}, got {target!r}")
@@ -356,13 +356,18 @@ def _convert(value: Any, tp: Any, where: str, key: str) -> Any:
     """Check ``value`` against the annotation ``tp`` and convert lists to tuples, ints to floats."""
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
-        errors = []
-        for option in typing.get_args(tp):
+        # Convert with the one option whose shape the value has, so that its own, specific error
+        # (e.g. "must be finite") reaches the user.
+        options = [t for t in typing.get_args(tp) if _has_shape(value, t)]
+        if len(options) == 1:
+            return _convert(value, options[0], where, key)
+        for option in options:
             try:
                 return _convert(value, option, where, key)
-            except ConfigError as exc:
-                errors.append(exc)
-        raise ConfigError(f"{where}: {key}: expected {' or '.join(_describe(t) for t in typing.get_args(tp))}, got {value!r}")
+            except ConfigError:
+                continue
+        expected = " or ".join(_describe(t) for t in typing.get_args(tp))
+        raise ConfigError(f"{where}: {key}: expected {expected}, got {value!r}")
     if origin is tuple:
         (item_tp, _ellipsis) = typing.get_args(tp)
         if not isinstance(value, list):
@@ -389,6 +394,18 @@ def _convert(value: Any, tp: Any, where: str, key: str) -> Any:
     raise TypeError(f"unsupported annotation {tp!r}")  # a programming error, not a config error
 
 
+def _has_shape(value: Any, tp: Any) -> bool:
+    """Whether ``value`` has the outer shape of ``tp`` (a number, a list of ..., a table)."""
+    if typing.get_origin(tp) is tuple:
+        item = typing.get_args(tp)[0]
+        return isinstance(value, list) and (not value or _has_shape(value[0], item))
+    if tp is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if dataclasses.is_dataclass(tp):
+        return isinstance(value, dict)
+    return isinstance(value, tp)
+
+
 def _describe(tp: Any) -> str:
     origin = typing.get_origin(tp)
     if origin is tuple:
@@ -402,15 +419,17 @@ def _build(cls: Any, table: dict[str, Any], where: str, prefix: str = "") -> Any
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "source"}
     unknown = sorted(set(table) - set(fields))
-    scope = f"[{prefix}] " if prefix else ""
+    scope = f"{prefix}." if prefix else ""
     if unknown:
-        raise ConfigError(f"{where}: {scope}{unknown[0]}: unknown key (known keys: {sorted(fields)})")
+        raise ConfigError(f"{where}: {scope}{unknown[0]}: unknown key (known keys here: {sorted(fields)})")
     kwargs: dict[str, Any] = {}
     for name, fld in fields.items():
         key = f"{prefix}.{name}" if prefix else name
         if name not in table:
             if fld.default is dataclasses.MISSING and fld.default_factory is dataclasses.MISSING:
-                raise ConfigError(f"{where}: {key}: missing required field ({fld.metadata.get('doc', '')})")
+                what = "table" if dataclasses.is_dataclass(hints[name]) else "field"
+                doc = fld.metadata.get("doc") or (hints[name].__doc__ or "").strip().splitlines()[0]
+                raise ConfigError(f"{where}: {key}: missing required {what} ({doc})")
             continue
         value = _convert(table[name], hints[name], where, key)
         rule = fld.metadata.get("rule")

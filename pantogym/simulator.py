@@ -3,10 +3,12 @@
 :func:`simulate` runs a whole pass over the section; :class:`Simulator` can also be stepped one
 control interval at a time with an actuator force per pantograph (what the environments do).
 
-Pantographs run on the same wire at the same speed. Pantograph 0 leads: it starts at
-``start_m + (n_pantographs - 1) * spacing_m`` from the section's first support, pantograph i starts
-``i * spacing_m`` behind it, and the run ends when the leading one reaches the last support.
-Every pantograph starts at rest in static equilibrium against the wire's static height at its
+Pantographs run on the same wire at the same speed. Pantograph 0 leads: it starts at ``start_m``
+(default 0, the section's first support), pantograph i starts ``i * spacing_m`` behind it, and the
+run ends when the last one reaches the section's last support. Before the first support and beyond
+the last one the wire is taken as rigid at its design height [A: the anchored ends of the section;
+so a trailing pantograph enters the section as the leading one did, with no start transient of its
+own]. Every pantograph starts at rest in static equilibrium against the wire's static height at its
 starting point; the catenary starts in its static state.
 """
 
@@ -109,7 +111,7 @@ class Simulator:
             ``allow_supercritical`` is set.
         n_pantographs: number of pantographs on the wire.
         spacing_m: distance between consecutive pantographs in m.
-        start_m: starting position of the last pantograph in m (0: the section's first support).
+        start_m: starting position of the leading pantograph in m (0: the section's first support).
         dt_s: physics time step in s.
         record: keep the time histories (needed for :meth:`result`); False keeps none.
         allow_supercritical: explicit opt-in for speeds at or above the wave speed.
@@ -144,27 +146,23 @@ class Simulator:
                 f"(sqrt(tension / linear mass) of {config.source}); pass allow_supercritical=True to run it anyway"
             )
         length = config.section_length_m
-        if not (isinstance(start_m, (int, float, np.integer, np.floating)) and math.isfinite(start_m) and start_m >= 0):
-            raise ValueError(f"start_m must be a finite number >= 0, got {start_m!r}")
-        lead_start = float(start_m) + (n_pantographs - 1) * (spacing_m if n_pantographs > 1 else 0.0)
-        if lead_start >= length:
-            raise ValueError(
-                f"start_m = {start_m}, spacing_m = {spacing_m}: the leading pantograph would start at {lead_start} m, "
-                f"at or beyond the end of the section ({length} m of {config.source})"
-            )
+        if not (isinstance(start_m, (int, float, np.integer, np.floating)) and math.isfinite(start_m) and 0 <= start_m < length):
+            raise ValueError(f"start_m must lie in [0, {length}) m, the section of {config.source}; got {start_m!r}")
         self.speed_kmh = speed_kmh
         self.speed_m_per_s = speed_kmh / 3.6
         self.dt_s = dt_s
         self.n_pantographs = int(n_pantographs)
         self.spacing_m = spacing_m
-        self.start_x_m = lead_start - np.arange(n_pantographs) * (spacing_m if n_pantographs > 1 else 0.0)
-        self.n_steps_total = int(math.floor((length - lead_start) / (self.speed_m_per_s * dt_s) * (1 - 1e-12)))
+        self.start_x_m = float(start_m) - np.arange(n_pantographs) * (spacing_m if n_pantographs > 1 else 0.0)
+        distance = length - self.start_x_m[-1]
+        self.n_steps_total = int(math.floor(distance / (self.speed_m_per_s * dt_s) * (1 - 1e-12)))
         self.record = record
         self._setup_arrays()
 
     # -- set-up ----------------------------------------------------------------------------
     def _setup_arrays(self) -> None:
         cat, pan = self.catenary, self.pantograph
+        length = cat.config.section_length_m
         dt = self.dt_s
         alpha = cat.config.damping.alpha_per_s
         beta = cat.config.damping.beta_s
@@ -192,15 +190,17 @@ class Simulator:
         self._za = np.zeros((n_p, n_m))
         self._force = np.zeros(n_p)
         for p in range(n_p):
-            height = float(cat.contact_wire_height_m(self.start_x_m[p])[0])
+            x = float(np.clip(self.start_x_m[p], 0.0, length))
+            height = float(cat.contact_wire_height_m(x)[0])
             self._z[p], self._force[p] = pan.static_state(height)
-        n_rec = self.n_steps_total if self.record else 0
-        n_s = len(cat.support_x_m)
-        self._force_rec = np.zeros((n_p, n_rec))
-        self._head_rec = np.zeros((n_p, n_rec))
-        self._uplift_rec = np.zeros((n_s, n_rec))
-        self._scratch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._last_actuator = np.zeros(n_p)
+        # Record buffers grow by doubling (a slow run over a long section would otherwise
+        # allocate its whole history up front); without recording they are scratch space.
+        self._records = self._allocate_records(min(self.n_steps_total, 1 << 14) if self.record else 1)
+
+    def _allocate_records(self, n_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Buffers for (contact force, support uplift, head displacement) of ``n_steps`` steps."""
+        n_p, n_s = self.n_pantographs, len(self.catenary.support_x_m)
+        return np.zeros((n_p, n_steps)), np.zeros((n_s, n_steps)), np.zeros((n_p, n_steps))
 
     # -- state -----------------------------------------------------------------------------
     @property
@@ -276,25 +276,17 @@ class Simulator:
             raise ValueError(f"n_steps must be >= 1, got {n_steps}")
         if n_steps > self.steps_left:
             raise SimulationError(
-                f"cannot advance {n_steps} steps: only {self.steps_left} are left before the leading pantograph leaves the section"
+                f"cannot advance {n_steps} steps: only {self.steps_left} are left before the last pantograph leaves the section"
             )
         forces = self._actuator_array(actuator_force_n)
-        start = self.step_index
-        if self.record:
-            out = (
-                self._force_rec[:, start : start + n_steps],
-                self._uplift_rec[:, start : start + n_steps],
-                self._head_rec[:, start : start + n_steps],
-            )
-        else:
-            if self._scratch is None or self._scratch[0].shape[1] < n_steps:
-                n_s = len(self.catenary.support_x_m)
-                self._scratch = (
-                    np.zeros((self.n_pantographs, n_steps)),
-                    np.zeros((n_s, n_steps)),
-                    np.zeros((self.n_pantographs, n_steps)),
-                )
-            out = tuple(a[:, :n_steps] for a in self._scratch)  # type: ignore[assignment]
+        start = self.step_index if self.record else 0
+        capacity = self._records[0].shape[1]
+        if start + n_steps > capacity:
+            grown = self._allocate_records(max(start + n_steps, 2 * capacity) if self.record else n_steps)
+            for new, old in zip(grown, self._records):
+                new[:, :start] = old[:, :start]
+            self._records = grown
+        out = tuple(a[:, start : start + n_steps] for a in self._records)
         cat, pan = self.catenary, self.pantograph
         status = advance_exact(
             n_steps,
@@ -342,7 +334,6 @@ class Simulator:
         if status != STATUS_OK:
             what = "a non-finite state" if status == STATUS_NOT_FINITE else "a system that is not positive definite"
             raise SimulationError(f"the simulation reached {what} at t = {self.time_s:.4f} s (step {self.step_index})")
-        self._last_actuator = forces
         return self._force.copy()
 
     def run(self, actuator_force_n: float | np.ndarray | None = None, *, progress: bool | None = None) -> SimulationResult:
@@ -370,9 +361,9 @@ class Simulator:
         return SimulationResult(
             time_s=time,
             position_m=self.start_x_m[:, None] + self.speed_m_per_s * time[None, :],
-            contact_force_n=self._force_rec[:, :k].copy(),
-            head_displacement_m=self._head_rec[:, :k].copy(),
-            support_uplift_m=self._uplift_rec[:, :k].copy(),
+            contact_force_n=self._records[0][:, :k].copy(),
+            head_displacement_m=self._records[2][:, :k].copy(),
+            support_uplift_m=self._records[1][:, :k].copy(),
             support_x_m=np.array(self.catenary.support_x_m),
             evaluation_range_m=self.catenary.config.evaluation_range_m,
             dt_s=self.dt_s,

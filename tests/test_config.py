@@ -53,11 +53,12 @@ def _error(loader, path: Path) -> str:
 def _assert_names(message: str, path: Path, *fragments: str) -> None:
     """The message names the file and holds every fragment (plain text or a compiled regex)."""
     assert str(path) in message, message
+    rest = message.replace(str(path), "")  # the fragments must not match the file name (it holds the test's name)
     for fragment in fragments:
         if isinstance(fragment, re.Pattern):
-            assert fragment.search(message), f"{fragment.pattern!r} not in {message!r}"
+            assert fragment.search(rest), f"{fragment.pattern!r} not in {message!r}"
         else:
-            assert fragment in message, f"{fragment!r} not in {message!r}"
+            assert fragment in rest, f"{fragment!r} not in {message!r}"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -196,7 +197,9 @@ def test_droppers_out_of_order(tmp_path: Path) -> None:
 
 
 def test_per_span_dropper_lists_of_the_wrong_count(tmp_path: Path) -> None:
-    path = _edited(tmp_path, "catenary", "positions_m = [5.0, 10.5, 17.0, 23.5, 30.0, 36.5, 43.0, 49.5, 55.0]", "positions_m = [[30.0], [30.0]]")
+    path = _edited(
+        tmp_path, "catenary", "positions_m = [5.0, 10.5, 17.0, 23.5, 30.0, 36.5, 43.0, 49.5, 55.0]", "positions_m = [[30.0], [30.0]]"
+    )
     _assert_names(_error(load_catenary, path), path, "positions_m", "one list per span", "count = 10", "got 2")
 
 
@@ -220,7 +223,7 @@ def test_missing_required_table(tmp_path: Path) -> None:
     end = text.index("[mesh]")
     path = tmp_path / "no-evaluation.toml"
     path.write_text(text[:start] + text[end:])
-    _assert_names(_error(load_catenary, path), path, "evaluation: missing required field")
+    _assert_names(_error(load_catenary, path), path, "evaluation: missing required table", "evaluation section")
 
 
 def test_unknown_top_level_key(tmp_path: Path) -> None:
@@ -258,12 +261,6 @@ def test_non_finite_number(tmp_path: Path, value: str) -> None:
         load_catenary(path)
 
 
-@pytest.mark.xfail(
-    reason="config._convert: for a union-typed field (spans.length_m, droppers.positions_m) the 'must be finite' "
-    "error of the float option is dropped and replaced by 'expected a number or a list of a number, got inf', "
-    "which does not state the rule (inf is a number)",
-    strict=True,
-)
 @pytest.mark.parametrize(
     ("old", "new", "field"),
     [

@@ -98,7 +98,7 @@ def test_statistics_read_the_evaluation_section_only() -> None:
     """A different force outside the section must not change the statistics."""
     _, position, force = _record()
     # Far from the section (20 m margin, so the zero-phase filter's reach does not matter) the
-    # force is replaced by a huge one that is not low-pass either.
+    # force is replaced by a large, mostly negative one.
     far = (position < EVALUATION_M[0] - 20.0) | (position > EVALUATION_M[1] + 20.0)
     disturbed = force.copy()
     disturbed[far] = 500.0 * np.cos(position[far]) - 100.0
@@ -144,10 +144,14 @@ def _bump_uplift(position: np.ndarray, peaks_m: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("highest", [4, 5, 6])  # supports at 240 m (bounding), 300 m (inside), 360 m (bounding)
 def test_uplift_reads_only_supports_of_the_section(highest: int) -> None:
     _, position, force = _record()
-    peaks = np.full(len(SUPPORT_X_M), 0.200)  # every support outside the section lifts 200 mm: to be ignored
+    peaks = np.zeros(len(SUPPORT_X_M))
     peaks[[4, 5, 6]] = 0.040
     peaks[highest] = 0.065
     uplift = _bump_uplift(position, peaks)
+    # Every support outside the section is lifted 200 mm all the time: to be ignored.
+    outside = (SUPPORT_X_M < EVALUATION_M[0]) | (SUPPORT_X_M > EVALUATION_M[1])
+    assert outside.sum() == 8
+    uplift[outside] = 0.200
     stats = contact_statistics(DT_S, position, force, uplift, SUPPORT_X_M, EVALUATION_M)
     assert stats["uplift_support_mm"] == pytest.approx(65.0, rel=1e-6)
 

@@ -82,11 +82,19 @@ def test_single_span_frequencies_of_tensioned_beams():
     for wire in (catenary.contact_wire, catenary.messenger):
         c = math.sqrt(wire.tension_n / wire.linear_mass_kg_per_m)
         for n in range(1, 12):
-            analytic.append(n * c / (2 * length) * math.sqrt(1 + wire.bending_stiffness_n_m2 / wire.tension_n * (n * math.pi / length) ** 2))
+            analytic.append(
+                n * c / (2 * length) * math.sqrt(1 + wire.bending_stiffness_n_m2 / wire.tension_n * (n * math.pi / length) ** 2)
+            )
     analytic = np.sort(analytic)[:10]
     measured = _lowest_frequencies_hz(model, 10)
     np.testing.assert_allclose(measured, analytic, rtol=2e-3)
-    strings = np.sort([n * math.sqrt(w.tension_n / w.linear_mass_kg_per_m) / (2 * length) for w in (catenary.contact_wire, catenary.messenger) for n in range(1, 12)])[:10]
+    strings = np.sort(
+        [
+            n * math.sqrt(w.tension_n / w.linear_mass_kg_per_m) / (2 * length)
+            for w in (catenary.contact_wire, catenary.messenger)
+            for n in range(1, 12)
+        ]
+    )[:10]
     assert np.max(measured / strings) > 1.01  # the test can tell a beam from a string
 
 
@@ -215,7 +223,12 @@ def _static_solve_with_slack(model, x_m: float, force_n: float):
         k = k_dense.copy()
         rhs = load.copy()
         for i in np.flatnonzero(slack):
-            c, m, kd, t0 = model.dropper_contact_dof[i], model.dropper_messenger_dof[i], model.dropper_stiffness_n_per_m[i], model.dropper_tension_n[i]
+            c, m, kd, t0 = (
+                model.dropper_contact_dof[i],
+                model.dropper_messenger_dof[i],
+                model.dropper_stiffness_n_per_m[i],
+                model.dropper_tension_n[i],
+            )
             k[c, c] -= kd
             k[m, m] -= kd
             k[c, m] += kd
@@ -223,7 +236,9 @@ def _static_solve_with_slack(model, x_m: float, force_n: float):
             rhs[m] += t0
             rhs[c] -= t0
         u = np.linalg.solve(k, rhs)
-        tension = model.dropper_tension_n + model.dropper_stiffness_n_per_m * (u[model.dropper_messenger_dof] - u[model.dropper_contact_dof])
+        tension = model.dropper_tension_n + model.dropper_stiffness_n_per_m * (
+            u[model.dropper_messenger_dof] - u[model.dropper_contact_dof]
+        )
         new = tension < 0
         if np.array_equal(new, slack):
             break
@@ -271,8 +286,11 @@ def test_free_vibration_conserves_energy_with_damping_off():
         wire = float(model.contact_wire_height_m(x)[0]) + sum(val * u[d] for d, val in zip(dofs, values) if d >= 0)
         gap = max(0.0, z[0, -1] - wire)
         return (
-            0.5 * v @ mass @ v + 0.5 * u @ stiffness @ u
-            + 0.5 * zv[0] @ pan.mass @ zv[0] + 0.5 * z[0] @ pan.stiffness @ z[0] - pan.static_force_n @ z[0]
+            0.5 * v @ mass @ v
+            + 0.5 * u @ stiffness @ u
+            + 0.5 * zv[0] @ pan.mass @ zv[0]
+            + 0.5 * z[0] @ pan.stiffness @ z[0]
+            - pan.static_force_n @ z[0]
             + 0.5 * k_c * gap**2
         )
 
@@ -302,13 +320,17 @@ def test_two_pantographs_interact_through_the_wire():
     dual = simulate("en50318-2002", "en50318-2002", 250.0, n_pantographs=2, spacing_m=200.0)
     lead, trail = dual.statistics()
     assert abs(trail["sigma"] - lead["sigma"]) > 1.0  # the trailing one meets the leading one's waves
-    # Before any wave from the trailing pantograph can reach the leading one (it starts 200 m
-    # behind, waves run at c - v relative to the leader), the leader's record equals a solo run.
-    solo = simulate("en50318-2002", "en50318-2002", 250.0, start_m=200.0)
+    # The trailing pantograph enters the section 200 m / v after the leading one; its waves close
+    # on the leader at c - v. Until then the leader's record equals a solo run.
+    solo = simulate("en50318-2002", "en50318-2002", 250.0)
     c = load_catenary("en50318-2002").wave_speed_m_per_s
-    horizon = int(0.8 * 200.0 / (c - 250.0 / 3.6) / dual.dt_s)
+    v = 250.0 / 3.6
+    enters = int(200.0 / v / dual.dt_s)
+    horizon = int((200.0 / v + 0.8 * 200.0 / (c - v)) / dual.dt_s)
+    np.testing.assert_array_equal(dual.contact_force_n[0, :enters], solo.contact_force_n[0, :enters])
     np.testing.assert_allclose(dual.contact_force_n[0, :horizon], solo.contact_force_n[0, :horizon], atol=0.5)
-    assert np.max(np.abs(dual.contact_force_n[0, horizon:] - solo.contact_force_n[0, horizon : dual.contact_force_n.shape[1]])) > 2.0
+    later = slice(horizon, solo.contact_force_n.shape[1])
+    assert np.max(np.abs(dual.contact_force_n[0, later] - solo.contact_force_n[0, later])) > 2.0
 
 
 def test_mean_contact_force_is_uplift_less_the_mean_roof_spring_force():

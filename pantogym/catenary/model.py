@@ -27,6 +27,7 @@ height at the support.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 from dataclasses import dataclass
@@ -272,7 +273,7 @@ def _build(config: CatenaryConfig) -> dict[str, np.ndarray]:
     if np.any(dropper_tension <= 0.0):
         d = int(np.argmin(dropper_tension))
         raise ConfigError(
-            f"{where}: [droppers]: dropper at x = {dropper_x[d]:.3f} m would be in compression in the static "
+            f"{where}: droppers: dropper at x = {dropper_x[d]:.3f} m would be in compression in the static "
             f"state (tension {dropper_tension[d]:.1f} N): the design profile cannot be held by droppers"
         )
     if np.any(length <= 0.0):
@@ -362,6 +363,9 @@ def _build(config: CatenaryConfig) -> dict[str, np.ndarray]:
     }
 
 
+_ARRAY_FIELDS = tuple(f.name for f in dataclasses.fields(CatenaryModel) if f.name != "config")
+
+
 def _cache_key(config: CatenaryConfig) -> str:
     text = f"{MODEL_VERSION}:{config_hash(config)}"
     return hashlib.sha256(text.encode()).hexdigest()[:20]
@@ -379,9 +383,9 @@ def build_catenary_model(catenary: str | os.PathLike[str] | CatenaryConfig, *, u
     if use_cache and path.is_file():
         try:
             with np.load(path) as data:
-                arrays = {k: data[k] for k in data.files}
-        except (OSError, ValueError):
-            arrays = None  # a damaged cache file is rebuilt, never trusted
+                arrays = {k: data[k] for k in _ARRAY_FIELDS}
+        except Exception:  # noqa: BLE001 - any unreadable cache file (truncated zip, bad CRC, missing array) is rebuilt
+            arrays = None
     if arrays is None:
         arrays = _build(config)
         if use_cache:

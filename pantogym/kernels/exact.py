@@ -59,13 +59,16 @@ def _refactor(s_taut, factor, slack, dropper_c, dropper_m, dropper_k, stiffness_
 
 @njit(cache=True)
 def _contact_shape(x, station_x, contact_dofs, is_beam, dofs_out, values_out):
-    """Element of x and the contact wire's shape functions there; returns (element, n_values)."""
+    """Element of x and the contact wire's shape functions there; returns (element, n_values).
+
+    Outside the section the wire is rigid at its design height 0: element -2, no values.
+    """
     n_st = station_x.shape[0]
+    if x < station_x[0] or x > station_x[n_st - 1]:
+        return -2, 0
     e = np.searchsorted(station_x, x, side="right") - 1
     if e > n_st - 2:
         e = n_st - 2
-    if e < 0:
-        e = 0
     h = station_x[e + 1] - station_x[e]
     xi = (x - station_x[e]) / h
     if is_beam:
@@ -204,7 +207,9 @@ def advance_exact(
             e, nv = _contact_shape(x, station_x, contact_dofs, is_beam, cdofs[p], cvals[p])
             n_cv[p] = nv
             elements[p] = e
-            if is_beam:
+            if nv == 0:
+                static_height[p] = 0.0
+            elif is_beam:
                 static_height[p] = (
                     cvals[p, 0] * contact_height[e]
                     + cvals[p, 1] * contact_slope[e]
