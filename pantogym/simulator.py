@@ -5,10 +5,10 @@ control interval at a time with an actuator force per pantograph (what the envir
 
 Pantographs run on the same wire at the same speed. Pantograph 0 leads: it starts at ``start_m``
 (default 0, the section's first support), pantograph i starts ``i * spacing_m`` behind it, and the
-run ends when the last one reaches the section's last support. Before the first support and beyond
-the last one the wire is taken as rigid at its design height [A: the anchored ends of the section;
-so a trailing pantograph enters the section as the leading one did, with no start transient of its
-own]. Every pantograph starts at rest in static equilibrium against the wire's static height at its
+run ends when the leading one reaches the section's last support. Before the first support the wire
+is taken as rigid at its design height [A: the anchored end of the section], so a trailing pantograph
+waits there at rest and enters the section as the leading one did, with no start transient of its
+own. Every pantograph starts at rest in static equilibrium against the wire's static height at its
 starting point; the catenary starts in its static state.
 """
 
@@ -154,7 +154,7 @@ class Simulator:
         self.n_pantographs = int(n_pantographs)
         self.spacing_m = spacing_m
         self.start_x_m = float(start_m) - np.arange(n_pantographs) * (spacing_m if n_pantographs > 1 else 0.0)
-        distance = length - self.start_x_m[-1]
+        distance = length - self.start_x_m[0]
         self.n_steps_total = int(math.floor(distance / (self.speed_m_per_s * dt_s) * (1 - 1e-12)))
         self.record = record
         self._setup_arrays()
@@ -276,7 +276,7 @@ class Simulator:
             raise ValueError(f"n_steps must be >= 1, got {n_steps}")
         if n_steps > self.steps_left:
             raise SimulationError(
-                f"cannot advance {n_steps} steps: only {self.steps_left} are left before the last pantograph leaves the section"
+                f"cannot advance {n_steps} steps: only {self.steps_left} are left before the leading pantograph leaves the section"
             )
         forces = self._actuator_array(actuator_force_n)
         start = self.step_index if self.record else 0

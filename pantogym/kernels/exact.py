@@ -61,7 +61,7 @@ def _refactor(s_taut, factor, slack, dropper_c, dropper_m, dropper_k, stiffness_
 def _contact_shape(x, station_x, contact_dofs, is_beam, dofs_out, values_out):
     """Element of x and the contact wire's shape functions there; returns (element, n_values).
 
-    Outside the section the wire is rigid at its design height 0: element -2, no values.
+    Before (or beyond) the section the wire is rigid at its design height 0: element -2, no values.
     """
     n_st = station_x.shape[0]
     if x < station_x[0] or x > station_x[n_st - 1]:
