@@ -21,25 +21,31 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .catenary.fe import BandedAssembler
+from .catenary.modal import DEFAULT_CUTOFF_HZ, ModalCatenary, build_modal_catenary
 from .catenary.model import CatenaryModel, build_catenary_model
 from .config import CatenaryConfig, PantographConfig
-from .kernels.exact import (
+from .kernels.common import (
     DIAG_MAX_SLACK_ITERATIONS,
     DIAG_REFACTORISATIONS,
     DIAG_SLACK_ITERATIONS,
     DIAG_UNCONVERGED_STEPS,
     STATUS_NOT_FINITE,
     STATUS_OK,
-    advance_exact,
 )
+from .kernels.exact import advance_exact
+from .kernels.modal import advance_modal
 from .metrics import contact_statistics
 from .pantograph import PantographModel, build_pantograph_model
 
 __all__ = ["Simulator", "SimulationResult", "simulate", "DEFAULT_DT_S", "SimulationError"]
 
-# Physics time step of the exact model. Convergence study (README): halving it changes sigma by
-# less than 1 % on the validation cases; 5 ms control periods hold exactly 10 steps.
-DEFAULT_DT_S = 5.0e-4
+MODELS = ("modal", "exact")
+
+# Physics time step per model. Exact: halving it changes sigma by less than 1 % on the validation
+# cases (README, convergence study); 5 ms control periods hold exactly 10 steps. Modal: the same
+# criterion, and agreement with the exact model (tests/test_modal.py).
+DEFAULT_DT_S = {"exact": 5.0e-4, "modal": 5.0e-4}
 
 
 class SimulationError(RuntimeError):
@@ -102,7 +108,7 @@ def _check_positive_finite(name: str, value: float) -> float:
 
 
 class Simulator:
-    """Exact full-order pantograph-catenary simulator that can be stepped.
+    """Pantograph-catenary simulator that can be stepped, on the modal or the exact catenary model.
 
     Args:
         catenary: catenary config name, path to a TOML file, or a loaded :class:`CatenaryConfig`.
@@ -112,7 +118,11 @@ class Simulator:
         n_pantographs: number of pantographs on the wire.
         spacing_m: distance between consecutive pantographs in m.
         start_m: starting position of the leading pantograph in m (0: the section's first support).
-        dt_s: physics time step in s.
+        dt_s: physics time step in s (default: the validated one of the model, ``DEFAULT_DT_S``).
+        model: ``"modal"`` (component-mode synthesis, fast, the default) or ``"exact"`` (the full
+            FE model, the reference).
+        cutoff_hz: highest fixed-interface mode the modal model keeps per wire segment, in Hz: one
+            value, or (contact wire, messenger).
         record: keep the time histories (needed for :meth:`result`); False keeps none.
         allow_supercritical: explicit opt-in for speeds at or above the wave speed.
     """
@@ -126,17 +136,25 @@ class Simulator:
         n_pantographs: int = 1,
         spacing_m: float = 200.0,
         start_m: float = 0.0,
-        dt_s: float = DEFAULT_DT_S,
+        dt_s: float | None = None,
+        model: str = "modal",
+        cutoff_hz: float | tuple[float, float] = DEFAULT_CUTOFF_HZ,
         record: bool = True,
         allow_supercritical: bool = False,
     ) -> None:
+        if model not in MODELS:
+            raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+        if dt_s is None:
+            dt_s = DEFAULT_DT_S[model]
         speed_kmh = _check_positive_finite("speed_kmh", speed_kmh)
         dt_s = _check_positive_finite("dt_s", dt_s)
         if isinstance(n_pantographs, bool) or not isinstance(n_pantographs, (int, np.integer)) or n_pantographs < 1:
             raise ValueError(f"n_pantographs must be an integer >= 1, got {n_pantographs!r}")
         if n_pantographs > 1:
             spacing_m = _check_positive_finite("spacing_m", spacing_m)
+        self.model = model
         self.catenary: CatenaryModel = build_catenary_model(catenary)
+        self.modal: ModalCatenary | None = build_modal_catenary(self.catenary, cutoff_hz=cutoff_hz) if model == "modal" else None
         self.pantograph: PantographModel = build_pantograph_model(pantograph, speed_kmh)
         config = self.catenary.config
         wave_kmh = config.wave_speed_m_per_s * 3.6
@@ -167,24 +185,10 @@ class Simulator:
         alpha = cat.config.damping.alpha_per_s
         beta = cat.config.damping.beta_s
         a0, a1 = 4.0 / dt**2, 2.0 / dt
-        n, n_p, n_m = cat.n_dofs, self.n_pantographs, pan.n_masses
-        self._damping_band = alpha * cat.mass_band + beta * cat.stiffness_band
-        self._s_taut = cat.stiffness_band + a1 * self._damping_band + a0 * cat.mass_band
+        n_p, n_m = self.n_pantographs, pan.n_masses
+        n_d = len(cat.dropper_x_m)
         p_effective = pan.stiffness + a1 * pan.damping + a0 * pan.mass
         self._p_effective_inverse = np.linalg.inv(p_effective)
-        self._scalars = np.array([dt, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s])
-        n_d = len(cat.dropper_x_m)
-        self._u = np.zeros(n)
-        self._v = np.zeros(n)
-        self._a = np.zeros(n)
-        self._slack = np.zeros(n_d, dtype=np.bool_)
-        self._factor = np.zeros_like(self._s_taut)
-        self._factor_slack = np.zeros(n_d, dtype=np.bool_)
-        self._columns = np.zeros((n_p, 4, n))
-        self._column_element = np.full(n_p, -1, dtype=np.int64)
-        self._int_state = np.zeros(2, dtype=np.int64)
-        self._work = np.zeros((5, n))
-        self._diagnostics = np.zeros(4, dtype=np.int64)
         self._z = np.zeros((n_p, n_m))
         self._zv = np.zeros((n_p, n_m))
         self._za = np.zeros((n_p, n_m))
@@ -193,6 +197,58 @@ class Simulator:
             x = float(np.clip(self.start_x_m[p], 0.0, length))
             height = float(cat.contact_wire_height_m(x)[0])
             self._z[p], self._force[p] = pan.static_state(height)
+        self._slack = np.zeros(n_d, dtype=np.bool_)
+        self._int_state = np.zeros(2, dtype=np.int64)
+        self._diagnostics = np.zeros(4, dtype=np.int64)
+        pantograph_params = (pan.mass, pan.damping, self._p_effective_inverse, pan.static_force_n, pan.actuator_mass, self.start_x_m)
+        contact_geometry = (cat.station_x_m, cat.contact_dofs, cat.contact_height_m, cat.contact_slope, cat.contact_is_beam)
+        droppers = (cat.dropper_stiffness_n_per_m, cat.dropper_tension_n)
+        if self.modal is None:
+            n = cat.n_dofs
+            damping_band = alpha * cat.mass_band + beta * cat.stiffness_band
+            s_taut = cat.stiffness_band + a1 * damping_band + a0 * cat.mass_band
+            self._u, self._v, self._a = np.zeros(n), np.zeros(n), np.zeros(n)
+            state = (
+                self._u, self._v, self._a, self._slack, np.zeros_like(s_taut), np.zeros(n_d, dtype=np.bool_),
+                np.zeros((n_p, 4, n)), np.full(n_p, -1, dtype=np.int64), self._int_state,
+                self._z, self._zv, self._za, self._force,
+            )  # fmt: skip
+            params = (
+                s_taut, cat.mass_band, damping_band, cat.dropper_contact_dof, cat.dropper_messenger_dof, *droppers,
+                *contact_geometry, cat.support_contact_dof, *pantograph_params,
+                np.array([dt, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s]), np.zeros((5, n)),
+            )  # fmt: skip
+            self._kernel = advance_exact
+        else:
+            mod = self.modal
+            n_b, n = mod.n_boundary, mod.n_dofs
+            gamma = a0 + a1 * alpha
+            stiffness_factor = 1.0 + a1 * beta
+            mode_d = stiffness_factor * mod.mode_eigenvalue + gamma
+            s_bb = stiffness_factor * mod.boundary_stiffness_band + gamma * mod.boundary_mass_band
+            schur = BandedAssembler(n_b, s_bb.shape[0] - 1)
+            schur.band[:] = s_bb
+            for j in range(mod.n_modes):
+                m_j = mod.mode_coupling_mass[j]
+                schur.add(mod.mode_coupling_dof[j], -(gamma**2 / mode_d[j]) * np.outer(m_j, m_j))
+            damping_band = alpha * mod.boundary_mass_band + beta * mod.boundary_stiffness_band
+            self._u, self._v, self._a = np.zeros(n), np.zeros(n), np.zeros(n)
+            state = (
+                self._u, self._v, self._a, self._slack, np.zeros_like(schur.band), np.zeros(n_d, dtype=np.bool_),
+                np.zeros((n_p, 4, n_b)), np.full(n_p, -1, dtype=np.int64), self._int_state,
+                self._z, self._zv, self._za, self._force,
+            )  # fmt: skip
+            params = (
+                schur.band, mod.boundary_mass_band, damping_band, mod.mode_eigenvalue, 1.0 / mode_d,
+                mod.mode_coupling_dof, mod.mode_coupling_mass, mod.dropper_contact_dof, mod.dropper_messenger_dof, *droppers,
+                *contact_geometry, mod.element_segment, mod.element_boundary_dof, mod.element_boundary_shape,
+                mod.element_mode_start, mod.element_mode_count, mod.element_mode_shape, mod.element_residual,
+                mod.support_contact_dof, *pantograph_params,
+                np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s]), np.zeros((7, n)), np.zeros((n_p, n_b)),
+            )  # fmt: skip
+            self._kernel = advance_modal
+        self._kernel_state = state
+        self._kernel_params = params
         # Record buffers grow by doubling (a slow run over a long section would otherwise
         # allocate its whole history up front); without recording they are scratch space.
         self._records = self._allocate_records(min(self.n_steps_total, 1 << 14) if self.record else 1)
@@ -238,11 +294,14 @@ class Simulator:
 
     @property
     def catenary_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Catenary DOF displacements (m, rad) from the static state and their rates (copies).
+        """FE DOF displacements (m, rad) from the static state and their rates (copies).
 
-        DOF numbering: ``self.catenary.contact_dofs`` / ``messenger_dofs``.
+        DOF numbering: ``self.catenary.contact_dofs`` / ``messenger_dofs``; the modal model's
+        reduced state is expanded to the FE DOFs.
         """
-        return self._u.copy(), self._v.copy()
+        if self.modal is None:
+            return self._u.copy(), self._v.copy()
+        return self.modal.to_full(self._u), self.modal.to_full(self._v)
 
     @property
     def diagnostics(self) -> dict[str, int]:
@@ -287,50 +346,7 @@ class Simulator:
                 new[:, :start] = old[:, :start]
             self._records = grown
         out = tuple(a[:, start : start + n_steps] for a in self._records)
-        cat, pan = self.catenary, self.pantograph
-        status = advance_exact(
-            n_steps,
-            forces,
-            self._u,
-            self._v,
-            self._a,
-            self._slack,
-            self._factor,
-            self._factor_slack,
-            self._columns,
-            self._column_element,
-            self._int_state,
-            self._z,
-            self._zv,
-            self._za,
-            self._force,
-            self._s_taut,
-            cat.mass_band,
-            self._damping_band,
-            cat.dropper_contact_dof,
-            cat.dropper_messenger_dof,
-            cat.dropper_stiffness_n_per_m,
-            cat.dropper_tension_n,
-            cat.station_x_m,
-            cat.contact_dofs,
-            cat.contact_height_m,
-            cat.contact_slope,
-            cat.contact_is_beam,
-            cat.support_contact_dof,
-            pan.mass,
-            pan.stiffness,
-            pan.damping,
-            self._p_effective_inverse,
-            pan.static_force_n,
-            pan.actuator_mass,
-            self.start_x_m,
-            self._scalars,
-            self._work,
-            out[0],
-            out[1],
-            out[2],
-            self._diagnostics,
-        )
+        status = self._kernel(n_steps, forces, *self._kernel_state, *self._kernel_params, *out, self._diagnostics)
         if status != STATUS_OK:
             what = "a non-finite state" if status == STATUS_NOT_FINITE else "a system that is not positive definite"
             raise SimulationError(f"the simulation reached {what} at t = {self.time_s:.4f} s (step {self.step_index})")
@@ -382,12 +398,14 @@ def simulate(
     n_pantographs: int = 1,
     spacing_m: float = 200.0,
     start_m: float = 0.0,
-    dt_s: float = DEFAULT_DT_S,
+    dt_s: float | None = None,
+    model: str = "modal",
+    cutoff_hz: float | tuple[float, float] = DEFAULT_CUTOFF_HZ,
     actuator_force_n: float | np.ndarray | None = None,
     allow_supercritical: bool = False,
     progress: bool | None = None,
 ) -> SimulationResult:
-    """Run the exact simulator over the whole section and return the records.
+    """Run the simulator over the whole section and return the records.
 
     ``catenary`` and ``pantograph`` are config names (``"en50318-2002"``), paths to TOML files, or
     loaded configs. ``actuator_force_n`` is a constant force per pantograph (N, default none).
@@ -401,6 +419,8 @@ def simulate(
         spacing_m=spacing_m,
         start_m=start_m,
         dt_s=dt_s,
+        model=model,
+        cutoff_hz=cutoff_hz,
         allow_supercritical=allow_supercritical,
     )
     return sim.run(actuator_force_n, progress=progress)

@@ -83,7 +83,10 @@ def hermite_shape(xi: float, length_m: float) -> np.ndarray:
 
 
 class BandedAssembler:
-    """Accumulates a symmetric matrix in lower banded storage; DOF index -1 means fixed (skipped)."""
+    """Accumulates a symmetric matrix in lower banded storage; DOF index -1 means fixed (skipped).
+
+    Zero entries are skipped, so a block may be wider than the band where it is zero.
+    """
 
     def __init__(self, n_dofs: int, half_bandwidth: int) -> None:
         self.band = np.zeros((half_bandwidth + 1, n_dofs))
@@ -94,7 +97,7 @@ class BandedAssembler:
             if i < 0:
                 continue
             for b, j in enumerate(dofs):
-                if j < 0 or i < j:
+                if j < 0 or i < j or block[a, b] == 0.0:
                     continue
                 self.band[i - j, j] += block[a, b]
 

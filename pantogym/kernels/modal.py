@@ -1,0 +1,326 @@
+"""The modal (Craig-Bampton) pantograph-catenary time-stepping kernel, in numba.
+
+Same step as :mod:`.exact` (implicit Newmark, exact slack droppers, implicit contact, N pantographs)
+on the reduced coordinates of :mod:`pantogym.catenary.modal`: boundary DOFs b (every dropper and
+steady-arm attachment point, physical) then fixed-interface modes q of the wire segments between
+them. The modes have unit mass and stiffness lambda; mode j couples through mass only, with
+coefficients m_j, to the boundary DOFs at its segment's ends. So S = K + a1 C + a0 M has
+
+    S_bb (banded),   S_qq = d (diagonal),   S_qb = gamma m  (gamma = a0 + a1 alpha),
+
+and S x = r is solved by eliminating the modes: the Schur complement
+Sigma = S_bb - gamma^2 sum_j m_j m_j^T / d_j is banded on the boundary DOFs (precomputed with every
+dropper taut; a slack dropper changes S_bb, hence Sigma, by its own stiffness exactly as in the full
+model). The contact point's height is g^T x plus the segment's residual flexibility times the
+contact force (the static response of the truncated modes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .banded import band_ldl_solve, band_ldl_solve_many, band_symmetric_matvec2
+from .common import (
+    DIAG_MAX_SLACK_ITERATIONS,
+    DIAG_REFACTORISATIONS,
+    DIAG_SLACK_ITERATIONS,
+    DIAG_UNCONVERGED_STEPS,
+    MAX_SLACK_ITERATIONS,
+    STATUS_NOT_FINITE,
+    STATUS_NOT_POSITIVE_DEFINITE,
+    STATUS_OK,
+    add_slack_forces,
+    check_droppers,
+    factor_matches,
+    newmark_predictors,
+    newmark_update,
+    predict_pantographs,
+    refactor_for_slack,
+    solve_contact,
+    update_pantographs,
+)
+from .exact import contact_shape, static_height_at
+
+
+@njit(cache=True)
+def advance_modal(
+    n_steps,
+    actuator_force_n,
+    # reduced catenary state (boundary DOFs first, then modes)
+    u,
+    v,
+    acc,
+    slack,
+    factor,
+    factor_slack,
+    columns,
+    column_segment,
+    int_state,
+    # pantograph state
+    z,
+    zv,
+    za,
+    contact_force_n,
+    # reduced catenary parameters
+    schur_taut,
+    boundary_mass_band,
+    boundary_damping_band,
+    mode_eigenvalue,
+    mode_inverse_d,
+    coupling_dof,
+    coupling_mass,
+    dropper_c,
+    dropper_m,
+    dropper_k,
+    dropper_t0,
+    station_x,
+    contact_dofs,
+    contact_height,
+    contact_slope,
+    is_beam,
+    element_segment,
+    element_boundary_dof,
+    element_boundary_shape,
+    element_mode_start,
+    element_mode_count,
+    element_mode_shape,
+    element_residual,
+    support_dofs,
+    # pantograph parameters
+    p_mass,
+    p_damping,
+    p_effective_inverse,
+    p_static_force,
+    actuator_mass,
+    start_x,
+    # scalars: dt_s, Rayleigh alpha_per_s, Rayleigh beta_s, contact_stiffness_n_per_m, speed_m_per_s
+    scalars,
+    # work arrays and outputs
+    work,
+    response_b,
+    force_out,
+    uplift_out,
+    head_out,
+    diagnostics,
+):
+    """Advance ``n_steps`` physics steps with the actuator forces held; returns a STATUS_* code.
+
+    As :func:`pantogym.kernels.exact.advance_exact`; ``columns`` (n_p, 4, n_b) cache Sigma^-1 at the
+    boundary DOFs of each pantograph's segment, ``response_b`` (n_p, n_b) the response to a
+    unit contact force on the boundary DOFs.
+    """
+    dt = scalars[0]
+    alpha = scalars[1]
+    beta_r = scalars[2]
+    k_c = scalars[3]
+    speed = scalars[4]
+    a0 = 4.0 / (dt * dt)
+    a1 = 2.0 / dt
+    a2 = 4.0 / dt
+    gamma = a0 + a1 * alpha
+    stiffness_factor = 1.0 + a1 * beta_r
+    n = u.shape[0]
+    n_b = schur_taut.shape[1]
+    n_q = n - n_b
+    n_d = dropper_c.shape[0]
+    n_p, n_m = z.shape
+    head = n_m - 1
+    q1 = work[0]
+    q2 = work[1]
+    ubar = work[2]
+    r_q = work[3, :n_q]
+    base_b = work[4, :n_b]
+    rr_b = work[5, :n_b]
+    ubar_b = work[6, :n_b]
+    n_c = coupling_dof.shape[1]
+    trial = np.empty(n_d, dtype=np.bool_)
+    new_slack = np.empty(n_d, dtype=np.bool_)
+    fe_dofs = np.empty((n_p, 4), dtype=np.int64)
+    shape = np.zeros((n_p, 4))
+    n_shape = np.zeros(n_p, dtype=np.int64)
+    elements = np.zeros(n_p, dtype=np.int64)
+    static_height = np.zeros(n_p)
+    g_b = np.zeros((n_p, 4))
+    g_q = np.zeros((n_p, element_mode_shape.shape[2]))
+    residual = np.zeros(n_p)
+    z0 = np.zeros((n_p, n_m))
+    head_compliance = np.zeros(n_p)
+    gap0 = np.zeros(n_p)
+    coupling = np.zeros((n_p, n_p))
+    force = np.zeros(n_p)
+    rho = np.zeros(4)
+    for p in range(n_p):
+        head_compliance[p] = p_effective_inverse[head, head]
+
+    newmark_predictors(u, v, acc, a0, a1, a2, q1, q2)
+    for step in range(n_steps):
+        k_step = int_state[0] + 1
+        t = k_step * dt
+        # Newmark predictors and the slack-independent right-hand side r = M q1 + C q2, with the
+        # modes already eliminated from the boundary rows: base_b = r_b - gamma M_bq D^-1 r_q.
+        band_symmetric_matvec2(boundary_mass_band, q1[:n_b], boundary_damping_band, q2[:n_b], base_b)
+        for j in range(n_q):
+            i = n_b + j
+            y = q1[i] + alpha * q2[i]
+            s = y + beta_r * mode_eigenvalue[j] * q2[i]
+            for c in range(n_c):
+                b = coupling_dof[j, c]
+                if b >= 0:
+                    s += coupling_mass[j, c] * (q1[b] + alpha * q2[b])
+            r_q[j] = s
+            t_j = gamma * s * mode_inverse_d[j]
+            for c in range(n_c):
+                b = coupling_dof[j, c]
+                if b >= 0:
+                    base_b[b] += coupling_mass[j, c] * (y - t_j)
+        predict_pantographs(z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n, a0, a1, a2, z0)
+        # Contact points: the element, its reduced shape g and the residual flexibility there.
+        for p in range(n_p):
+            e, nv = contact_shape(start_x[p] + speed * t, station_x, contact_dofs, is_beam, fe_dofs[p], shape[p])
+            n_shape[p] = nv
+            elements[p] = e
+            static_height[p] = static_height_at(e, nv, shape[p], contact_height, contact_slope, is_beam)
+            g_b[p, :] = 0.0
+            g_q[p, :] = 0.0
+            residual[p] = 0.0
+            if nv == 0:
+                continue
+            for a in range(nv):
+                for c in range(4):
+                    g_b[p, c] += shape[p, a] * element_boundary_shape[e, a, c]
+                for j in range(element_mode_count[e]):
+                    g_q[p, j] += shape[p, a] * element_mode_shape[e, a, j]
+                for a_ in range(nv):
+                    residual[p] += shape[p, a] * element_residual[e, a, a_] * shape[p, a_]
+
+        for d in range(n_d):
+            trial[d] = slack[d]
+        converged = False
+        iterations = 0
+        while iterations < MAX_SLACK_ITERATIONS:
+            iterations += 1
+            if not factor_matches(int_state[1] == 1, factor_slack, trial):
+                if not refactor_for_slack(schur_taut, factor, trial, dropper_c, dropper_m, dropper_k, stiffness_factor):
+                    int_state[1] = 0
+                    return STATUS_NOT_POSITIVE_DEFINITE
+                factor_slack[:] = trial
+                int_state[1] = 1
+                diagnostics[DIAG_REFACTORISATIONS] += 1
+                column_segment[:] = -1
+            # Boundary solution without contact force (slack droppers act on boundary DOFs only).
+            rr_b[:] = base_b
+            add_slack_forces(rr_b, trial, dropper_c, dropper_m, dropper_k, dropper_t0, beta_r, q2)
+            band_ldl_solve(factor, rr_b, ubar_b)
+            # Boundary response to a unit contact force of each pantograph: z_b = Sigma^-1 rho.
+            for p in range(n_p):
+                zb = response_b[p]
+                zb[:] = 0.0
+                if n_shape[p] == 0:
+                    continue
+                e = elements[p]
+                segment = element_segment[e]
+                if column_segment[p] != segment:
+                    unit = columns[p]
+                    unit[:, :] = 0.0
+                    for c in range(4):
+                        b = element_boundary_dof[e, c]
+                        if b >= 0:
+                            unit[c, b] = 1.0
+                    band_ldl_solve_many(factor, unit, unit)
+                    column_segment[p] = segment
+                start = element_mode_start[e] - n_b
+                for c in range(4):
+                    rho[c] = g_b[p, c]
+                for j in range(element_mode_count[e]):
+                    t_j = gamma * g_q[p, j] * mode_inverse_d[start + j]
+                    for c in range(n_c):
+                        b = coupling_dof[start + j, c]
+                        for c2 in range(4):
+                            if b >= 0 and element_boundary_dof[e, c2] == b:
+                                rho[c2] -= t_j * coupling_mass[start + j, c]
+                for c in range(4):
+                    if element_boundary_dof[e, c] >= 0 and rho[c] != 0.0:
+                        col = columns[p, c]
+                        for i in range(n_b):
+                            zb[i] += rho[c] * col[i]
+            # Gaps and compliances at the contact points need the modes of their segments only.
+            for p in range(n_p):
+                if n_shape[p] == 0:
+                    gap0[p] = z0[p, head] - static_height[p]
+                    coupling[p, :] = 0.0
+                    continue
+                e = elements[p]
+                start = element_mode_start[e] - n_b
+                w = 0.0
+                for c in range(4):
+                    b = element_boundary_dof[e, c]
+                    if b >= 0:
+                        w += g_b[p, c] * ubar_b[b]
+                for q in range(n_p):
+                    s = 0.0
+                    for c in range(4):
+                        b = element_boundary_dof[e, c]
+                        if b >= 0:
+                            s += g_b[p, c] * response_b[q, b]
+                    coupling[p, q] = s
+                for j in range(element_mode_count[e]):
+                    jj = start + j
+                    mb = 0.0
+                    for c in range(n_c):
+                        b = coupling_dof[jj, c]
+                        if b >= 0:
+                            mb += coupling_mass[jj, c] * ubar_b[b]
+                    w += g_q[p, j] * (r_q[jj] - gamma * mb) * mode_inverse_d[jj]
+                    for q in range(n_p):
+                        mz = 0.0
+                        for c in range(n_c):
+                            b = coupling_dof[jj, c]
+                            if b >= 0:
+                                mz += coupling_mass[jj, c] * response_b[q, b]
+                        own = g_q[p, j] if q == p else 0.0
+                        coupling[p, q] += g_q[p, j] * (own - gamma * mz) * mode_inverse_d[jj]
+                coupling[p, p] += residual[p]
+                gap0[p] = z0[p, head] - static_height[p] - w
+            solve_contact(gap0, coupling, head_compliance, k_c, force)
+            for i in range(n_b):
+                s = ubar_b[i]
+                for p in range(n_p):
+                    s += force[p] * response_b[p, i]
+                ubar[i] = s
+            if check_droppers(ubar, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations):
+                converged = True
+                break
+        diagnostics[DIAG_SLACK_ITERATIONS] += iterations
+        diagnostics[DIAG_MAX_SLACK_ITERATIONS] = max(diagnostics[DIAG_MAX_SLACK_ITERATIONS], iterations)
+        if not converged:
+            diagnostics[DIAG_UNCONVERGED_STEPS] += 1
+        # The modes, once: S_qq u_q = r_q + sum_p F_p g_q - S_qb u_b.
+        for p in range(n_p):
+            if n_shape[p] > 0 and force[p] != 0.0:
+                e = elements[p]
+                start = element_mode_start[e] - n_b
+                for j in range(element_mode_count[e]):
+                    r_q[start + j] += force[p] * g_q[p, j]
+        for j in range(n_q):
+            s = r_q[j]
+            for c in range(n_c):
+                b = coupling_dof[j, c]
+                if b >= 0:
+                    s -= gamma * coupling_mass[j, c] * ubar[b]
+            ubar[n_b + j] = s * mode_inverse_d[j]
+
+        newmark_update(u, v, acc, ubar, a0, a1, a2, dt, q1, q2)
+        slack[:] = trial
+        finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
+        for p in range(n_p):
+            contact_force_n[p] = force[p]
+            force_out[p, step] = force[p]
+            head_out[p, step] = z[p, head]
+        for s in range(support_dofs.shape[0]):
+            dof = support_dofs[s]
+            uplift_out[s, step] = u[dof] if dof >= 0 else 0.0
+        int_state[0] = k_step
+        if not finite:
+            return STATUS_NOT_FINITE
+    return STATUS_OK
