@@ -25,13 +25,13 @@ def _table(headers: list[str], rows: list[list[str]]) -> str:
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .validation import validate_en50318
 
-    results, checks = validate_en50318(progress=False if args.json else None)
+    results, checks = validate_en50318(model=args.model, progress=False if args.json else None)
     failed = [c for c in checks if not c.passed]
     if args.json:
         print(json.dumps(results, indent=2))
     else:
         rows = [[str(c.speed_kmh), c.quantity, f"{c.value:.2f}", f"{c.low:g} .. {c.high:g}", OK if c.passed else FAIL] for c in checks]
-        print("EN 50318:2002 reference model (catenary and pantograph en50318-2002)")
+        print(f"EN 50318:2002 reference model (catenary and pantograph en50318-2002), {args.model} model")
         print(_table(["km/h", "quantity", "value", "accepted", "result"], rows))
         print(f"\n{len(checks) - len(failed)} of {len(checks)} quantities inside the accepted ranges")
     return 1 if failed else 0
@@ -48,6 +48,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         n_pantographs=args.pantographs,
         spacing_m=args.spacing,
         dt_s=args.dt,
+        model=args.model,
         allow_supercritical=args.allow_supercritical,
         progress=False if args.json else None,
     )
@@ -130,39 +131,60 @@ def _cmd_static(args: argparse.Namespace) -> int:
 def _cmd_convergence(args: argparse.Namespace) -> int:
     from .studies import convergence_study
 
-    rows = convergence_study(progress=False if args.json else None)
+    rows = convergence_study(model=args.model, progress=False if args.json else None)
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
     table = []
     for r in rows:
         change = "" if "sigma_change_pct" not in r else f"{r['sigma_change_pct']:+.2f} % / {r['uplift_change_mm']:+.2f} mm"
+        resolution = f"{r['element_length_m']:g} m" if r["model"] == "exact" else "/".join(f"{c:g}" for c in r["modal_cutoff_hz"]) + " Hz"
         table.append(
             [
                 f"{r['catenary']} {r['speed_kmh']:g}",
                 r["variant"],
-                f"{r['element_length_m']:g}",
+                resolution,
                 f"{r['dt_s']:.2e}",
-                f"{r['fm']:.2f}",
-                f"{r['sigma']:.2f}",
-                f"{r['max']:.2f}",
-                f"{r['min']:.2f}",
-                f"{r['uplift_support_mm']:.2f}",
+                *(f"{r[k]:.2f}" for k in ("fm", "sigma", "max", "min", "uplift_support_mm")),
                 change,
             ]
         )
-    print(_table(["case (km/h)", "variant", "h (m)", "dt (s)", "Fm", "sigma", "max", "min", "uplift mm", "d sigma / d uplift"], table))
+    headers = ["case (km/h)", "variant", "elements / modes", "dt (s)", "Fm", "sigma", "max", "min", "uplift mm", "d sigma / d uplift"]
+    print(f"{args.model} model")
+    print(_table(headers, table))
     return 0
+
+
+def _cmd_agreement(args: argparse.Namespace) -> int:
+    from .studies import agreement_study
+
+    rows = agreement_study(progress=False if args.json else None)
+    failed = [r for r in rows if not r["passed"]]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        table = [
+            [f"{r['catenary']} {r['speed_kmh']:g}", r["quantity"], f"{r['exact']:.2f}", f"{r['modal']:.2f}", f"{r['difference']:+.2f}",
+             f"{r['tolerance']:.2f}", OK if r["passed"] else FAIL]
+            for r in rows
+        ]  # fmt: skip
+        print("modal against exact model, each at its defaults")
+        print(_table(["case (km/h)", "quantity", "exact", "modal", "difference", "tolerance", "result"], table))
+        print(f"\n{len(rows) - len(failed)} of {len(rows)} statistics within tolerance")
+    return 1 if failed else 0
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .simulator import DEFAULT_DT_S
-    from .studies import bench_exact
+    from .studies import bench_model
 
-    dts = [DEFAULT_DT_S] + ([args.dt] if args.dt and args.dt != DEFAULT_DT_S else [])
-    rows = [bench_exact(dt_s=dt, repeats=args.repeats).summary() for dt in dts]
+    rows = [bench_model("exact", repeats=args.repeats).summary()]
+    if args.exact_dt and args.exact_dt != DEFAULT_DT_S["exact"]:
+        rows.append(bench_model("exact", dt_s=args.exact_dt, repeats=args.repeats).summary())
+    rows.append(bench_model("modal", repeats=args.repeats).summary())
+    ratio = rows[-1]["realtime_factor"]["median"] / rows[0]["realtime_factor"]["median"]
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(json.dumps({"runs": rows, "modal_over_exact_realtime_factor": ratio}, indent=2))
         return 0
     table = []
     for r in rows:
@@ -180,24 +202,21 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                 f"{sps['median']:.0f}",
             ]
         )
-    print(
-        _table(
-            [
-                "model",
-                "case (km/h)",
-                "dt (s)",
-                "DOFs",
-                "steps",
-                "first call (s)",
-                "wall min/med/max (s)",
-                "real-time factor min/med/max",
-                "steps/s (median)",
-            ],
-            table,
-        )
-    )
-    print(f"\n{args.repeats} timed passes each after a warm-up call; one core; no history recorded.")
+    headers = ["model", "case (km/h)", "dt (s)", "DOFs", "steps", "first call (s)", "wall min/med/max (s)", "real-time factor min/med/max",
+               "steps/s (median)"]  # fmt: skip
+    print(_table(headers, table))
+    print(f"\nmodal / exact real-time factor (medians, each at its default time step): {ratio:.1f}")
+    print(f"{args.repeats} timed passes each after a warm-up call; one core; every dropper checked; no history recorded.")
     return 0
+
+
+def _add_model_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--model",
+        choices=["modal", "exact"],
+        default="modal",
+        help="catenary model: modal (fast, default) or exact (full FE, the reference)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -206,6 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="EN 50318:2002 conformity at 250 and 300 km/h (exit 1 if any quantity fails)")
     p.add_argument("--json", action="store_true", help="print the statistics as one JSON object")
+    _add_model_argument(p)
     p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser("simulate", help="simulate a pass and print the statistics per pantograph")
@@ -216,6 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spacing", type=float, default=200.0, help="spacing between pantographs in m")
     p.add_argument("--dt", type=float, default=None, help="physics time step in s (default: the validated one)")
     p.add_argument("--allow-supercritical", action="store_true", help="allow a speed at or above the wave speed")
+    _add_model_argument(p)
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--plot", metavar="FILE.png", help="plot contact force along the track and support uplift")
     p.set_defaults(func=_cmd_simulate)
@@ -227,17 +248,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE.png", help="plot the elasticity along the span")
     p.set_defaults(func=_cmd_static)
 
-    p = sub.add_parser("convergence", help="convergence in element length and time step on the validation cases")
+    p = sub.add_parser("convergence", help="convergence of a model in its numerical parameters on the validation cases")
     p.add_argument("--json", action="store_true", help="print JSON")
+    _add_model_argument(p)
     p.set_defaults(func=_cmd_convergence)
+
+    p = sub.add_parser("agreement", help="the modal model against the exact one on the validation cases (exit 1 on a miss)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_agreement)
 
     p = sub.add_parser("bench", help="speed of every model on the EN 50318 case at 300 km/h")
     p.add_argument("--repeats", type=int, default=5, help="timed passes per row")
     p.add_argument(
-        "--dt",
+        "--exact-dt",
         type=float,
         default=7.0e-4,
-        help="a second, coarser time step to time (default 7e-4 s: the largest within 2 %% of a fine run)",
+        help="also time the exact model at this coarser step (default 7e-4 s: the largest within 2 %% of a fine run)",
     )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_bench)
@@ -246,10 +272,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if getattr(args, "dt", "unset") is None:
-        from .simulator import DEFAULT_DT_S
-
-        args.dt = DEFAULT_DT_S
     try:
         return args.func(args)
     except (ConfigError, ValueError) as exc:

@@ -164,6 +164,11 @@ class Mesh:
     """Finite-element discretisation."""
 
     element_length_m: float = _f(_positive, default=0.25, doc="largest element length in m")
+    modal_cutoff_hz: tuple[float, ...] = _f(
+        _positive,
+        default=(100.0, 60.0),
+        doc="highest fixed-interface mode the modal model keeps per segment, (contact wire, messenger), in Hz",
+    )
 
 
 @dataclass(frozen=True)
@@ -251,6 +256,10 @@ class CatenaryConfig:
             )
         if self.presag.mid_span_m >= self.encumbrance_m:
             raise ConfigError(f"{where}: presag.mid_span_m: must be smaller than encumbrance_m = {self.encumbrance_m}")
+        if len(self.mesh.modal_cutoff_hz) != 2:
+            raise ConfigError(
+                f"{where}: mesh.modal_cutoff_hz: must hold two values (contact wire, messenger), got {list(self.mesh.modal_cutoff_hz)}"
+            )
 
 
 # ----------------------------------------------------------------------------------------------

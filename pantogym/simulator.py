@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .catenary.fe import BandedAssembler
-from .catenary.modal import DEFAULT_CUTOFF_HZ, ModalCatenary, build_modal_catenary
+from .catenary.modal import ModalCatenary, build_modal_catenary
 from .catenary.model import CatenaryModel, build_catenary_model
 from .config import CatenaryConfig, PantographConfig
 from .kernels.common import (
@@ -42,10 +42,11 @@ __all__ = ["Simulator", "SimulationResult", "simulate", "DEFAULT_DT_S", "Simulat
 
 MODELS = ("modal", "exact")
 
-# Physics time step per model. Exact: halving it changes sigma by less than 1 % on the validation
-# cases (README, convergence study); 5 ms control periods hold exactly 10 steps. Modal: the same
-# criterion, and agreement with the exact model (tests/test_modal.py).
-DEFAULT_DT_S = {"exact": 5.0e-4, "modal": 5.0e-4}
+# Physics time step per model; a 5 ms control period holds a whole number of steps. Exact: halving
+# it changes sigma by less than 1 % on the validation cases (README, `pantogym convergence`).
+# Modal: the same criterion, and agreement with the exact model within 2 % (`pantogym agreement`);
+# both are tests (tests/test_validation.py, tests/test_modal.py).
+DEFAULT_DT_S = {"exact": 5.0e-4, "modal": 1.0e-3}
 
 
 class SimulationError(RuntimeError):
@@ -122,7 +123,7 @@ class Simulator:
         model: ``"modal"`` (component-mode synthesis, fast, the default) or ``"exact"`` (the full
             FE model, the reference).
         cutoff_hz: highest fixed-interface mode the modal model keeps per wire segment, in Hz: one
-            value, or (contact wire, messenger).
+            value, or (contact wire, messenger); default: the catenary config's ``mesh.modal_cutoff_hz``.
         record: keep the time histories (needed for :meth:`result`); False keeps none.
         allow_supercritical: explicit opt-in for speeds at or above the wave speed.
     """
@@ -138,7 +139,7 @@ class Simulator:
         start_m: float = 0.0,
         dt_s: float | None = None,
         model: str = "modal",
-        cutoff_hz: float | tuple[float, float] = DEFAULT_CUTOFF_HZ,
+        cutoff_hz: float | tuple[float, float] | None = None,
         record: bool = True,
         allow_supercritical: bool = False,
     ) -> None:
@@ -207,16 +208,16 @@ class Simulator:
             n = cat.n_dofs
             damping_band = alpha * cat.mass_band + beta * cat.stiffness_band
             s_taut = cat.stiffness_band + a1 * damping_band + a0 * cat.mass_band
-            self._u, self._v, self._a = np.zeros(n), np.zeros(n), np.zeros(n)
+            self._u, self._q1, self._q2 = np.zeros(n), np.zeros(n), np.zeros(n)
             state = (
-                self._u, self._v, self._a, self._slack, np.zeros_like(s_taut), np.zeros(n_d, dtype=np.bool_),
+                self._u, self._q1, self._q2, self._slack, np.zeros_like(s_taut), np.zeros(n_d, dtype=np.bool_),
                 np.zeros((n_p, 4, n)), np.full(n_p, -1, dtype=np.int64), self._int_state,
                 self._z, self._zv, self._za, self._force,
             )  # fmt: skip
             params = (
                 s_taut, cat.mass_band, damping_band, cat.dropper_contact_dof, cat.dropper_messenger_dof, *droppers,
                 *contact_geometry, cat.support_contact_dof, *pantograph_params,
-                np.array([dt, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s]), np.zeros((5, n)),
+                np.array([dt, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s]), np.zeros((3, n)),
             )  # fmt: skip
             self._kernel = advance_exact
         else:
@@ -232,19 +233,22 @@ class Simulator:
                 m_j = mod.mode_coupling_mass[j]
                 schur.add(mod.mode_coupling_dof[j], -(gamma**2 / mode_d[j]) * np.outer(m_j, m_j))
             damping_band = alpha * mod.boundary_mass_band + beta * mod.boundary_stiffness_band
-            self._u, self._v, self._a = np.zeros(n), np.zeros(n), np.zeros(n)
+            self._u, self._q1, self._q2 = np.zeros(n), np.zeros(n), np.zeros(n)
+            # invalid couplings point at DOF 0 with mass 0: the kernel's loops need no branch
+            coupling_dof = np.where(mod.mode_coupling_dof >= 0, mod.mode_coupling_dof, 0)
+            coupling_mass = np.where(mod.mode_coupling_dof >= 0, mod.mode_coupling_mass, 0.0)
             state = (
-                self._u, self._v, self._a, self._slack, np.zeros_like(schur.band), np.zeros(n_d, dtype=np.bool_),
+                self._u, self._q1, self._q2, self._slack, np.zeros_like(schur.band), np.zeros(n_d, dtype=np.bool_),
                 np.zeros((n_p, 4, n_b)), np.full(n_p, -1, dtype=np.int64), self._int_state,
                 self._z, self._zv, self._za, self._force,
             )  # fmt: skip
             params = (
-                schur.band, mod.boundary_mass_band, damping_band, mod.mode_eigenvalue, 1.0 / mode_d,
-                mod.mode_coupling_dof, mod.mode_coupling_mass, mod.dropper_contact_dof, mod.dropper_messenger_dof, *droppers,
+                schur.band, mod.boundary_mass_band, damping_band, alpha + beta * mod.mode_eigenvalue, 1.0 / mode_d,
+                coupling_dof, coupling_mass, *mod.segment_layout(), mod.dropper_contact_dof, mod.dropper_messenger_dof, *droppers,
                 *contact_geometry, mod.element_segment, mod.element_boundary_dof, mod.element_boundary_shape,
                 mod.element_mode_start, mod.element_mode_count, mod.element_mode_shape, mod.element_residual,
                 mod.support_contact_dof, *pantograph_params,
-                np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s]), np.zeros((7, n)), np.zeros((n_p, n_b)),
+                np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s]), np.zeros((6, n)), np.zeros((n_p, n_b)),
             )  # fmt: skip
             self._kernel = advance_modal
         self._kernel_state = state
@@ -299,9 +303,10 @@ class Simulator:
         DOF numbering: ``self.catenary.contact_dofs`` / ``messenger_dofs``; the modal model's
         reduced state is expanded to the FE DOFs.
         """
+        velocity = self._q2 - (2.0 / self.dt_s) * self._u  # q2 = a1 u + v
         if self.modal is None:
-            return self._u.copy(), self._v.copy()
-        return self.modal.to_full(self._u), self.modal.to_full(self._v)
+            return self._u.copy(), velocity
+        return self.modal.to_full(self._u), self.modal.to_full(velocity)
 
     @property
     def diagnostics(self) -> dict[str, int]:
@@ -400,7 +405,7 @@ def simulate(
     start_m: float = 0.0,
     dt_s: float | None = None,
     model: str = "modal",
-    cutoff_hz: float | tuple[float, float] = DEFAULT_CUTOFF_HZ,
+    cutoff_hz: float | tuple[float, float] | None = None,
     actuator_force_n: float | np.ndarray | None = None,
     allow_supercritical: bool = False,
     progress: bool | None = None,

@@ -1,6 +1,6 @@
-"""Reproducible numerical studies: convergence in element length and time step, and speed.
+"""Reproducible numerical studies: convergence, modal-exact agreement, and speed.
 
-``pantogym convergence`` and ``pantogym bench`` print what these functions return.
+``pantogym convergence``, ``pantogym agreement`` and ``pantogym bench`` print what these return.
 """
 
 from __future__ import annotations
@@ -10,11 +10,11 @@ import statistics as pystats
 import time
 from dataclasses import dataclass
 
-from .config import Mesh, load_catenary
+from .config import load_catenary
 from .metrics import STATISTIC_KEYS
 from .simulator import DEFAULT_DT_S, Simulator, simulate
 
-__all__ = ["CONVERGENCE_CASES", "convergence_study", "BenchRow", "bench_exact"]
+__all__ = ["CONVERGENCE_CASES", "convergence_study", "agreement_study", "agreement_tolerance", "BenchRow", "bench_model"]
 
 # (catenary, pantograph, speed in km/h): the validation cases and the modern benchmark.
 CONVERGENCE_CASES = (
@@ -25,31 +25,37 @@ CONVERGENCE_CASES = (
 )
 
 
-def convergence_study(cases=CONVERGENCE_CASES, *, dt_s: float = DEFAULT_DT_S, progress: bool | None = None) -> list[dict]:
-    """Statistics at the defaults, with half the element length, and with half the time step.
+def convergence_study(cases=CONVERGENCE_CASES, *, model: str = "exact", progress: bool | None = None) -> list[dict]:
+    """Statistics at the defaults and with each numerical parameter refined.
 
-    Returns one row per case and variant with the statistics and, for the refined variants, the
-    change of sigma (in %) and of the support uplift (in mm) from the defaults.
+    Exact model: half the element length, half the time step. Modal model: twice the modal basis
+    (both cutoff frequencies doubled), half the time step. Returns one row per case and variant
+    with the statistics and, for the refined variants, the change of sigma (in %) and of the
+    support uplift (in mm) from the defaults.
     """
     rows = []
     for catenary, pantograph, speed in cases:
         config = load_catenary(catenary)
-        fine_mesh = dataclasses.replace(config, mesh=Mesh(element_length_m=config.mesh.element_length_m / 2))
-        variants = (
-            ("default", config, dt_s),
-            ("elements / 2", fine_mesh, dt_s),
-            ("dt / 2", config, dt_s / 2),
-        )
+        dt = DEFAULT_DT_S[model]
+        cutoff = config.mesh.modal_cutoff_hz
+        if model == "exact":
+            refined = dataclasses.replace(config, mesh=dataclasses.replace(config.mesh, element_length_m=config.mesh.element_length_m / 2))
+            variants = (("default", config, dt, cutoff), ("elements / 2", refined, dt, cutoff), ("dt / 2", config, dt / 2, cutoff))
+        else:
+            doubled = tuple(2 * c for c in cutoff)
+            variants = (("default", config, dt, cutoff), ("basis x 2", config, dt, doubled), ("dt / 2", config, dt / 2, cutoff))
         base = None
-        for label, cat, dt in variants:
-            stats = simulate(cat, pantograph, speed, dt_s=dt, progress=progress).statistics()[0]
+        for label, cat, step, cut in variants:
+            stats = simulate(cat, pantograph, speed, dt_s=step, model=model, cutoff_hz=cut, progress=progress).statistics()[0]
             row = {
+                "model": model,
                 "catenary": catenary,
                 "pantograph": pantograph,
                 "speed_kmh": speed,
                 "variant": label,
                 "element_length_m": cat.mesh.element_length_m,
-                "dt_s": dt,
+                "modal_cutoff_hz": list(cut) if model == "modal" else None,
+                "dt_s": step,
                 **{k: stats[k] for k in STATISTIC_KEYS},
             }
             if base is None:
@@ -58,6 +64,39 @@ def convergence_study(cases=CONVERGENCE_CASES, *, dt_s: float = DEFAULT_DT_S, pr
                 row["sigma_change_pct"] = 100.0 * (stats["sigma"] - base["sigma"]) / base["sigma"]
                 row["uplift_change_mm"] = stats["uplift_support_mm"] - base["uplift_support_mm"]
             rows.append(row)
+    return rows
+
+
+def agreement_tolerance(quantity: str, exact_value: float) -> float:
+    """Allowed |modal - exact| for one statistic: 2 % (1 N below 50 N) for forces, 1 mm for uplift, 0 for loss."""
+    if quantity == "uplift_support_mm":
+        return 1.0
+    if quantity == "loss_pct":
+        return 0.0
+    return 1.0 if abs(exact_value) < 50.0 else 0.02 * abs(exact_value)
+
+
+def agreement_study(cases=CONVERGENCE_CASES, *, progress: bool | None = None) -> list[dict]:
+    """The modal model against the exact one, each at its defaults, on every case and statistic."""
+    rows = []
+    for catenary, pantograph, speed in cases:
+        exact = simulate(catenary, pantograph, speed, model="exact", progress=progress).statistics()[0]
+        modal = simulate(catenary, pantograph, speed, model="modal", progress=progress).statistics()[0]
+        for key in STATISTIC_KEYS:
+            tolerance = agreement_tolerance(key, exact[key])
+            difference = modal[key] - exact[key]
+            rows.append(
+                {
+                    "catenary": catenary,
+                    "speed_kmh": speed,
+                    "quantity": key,
+                    "exact": exact[key],
+                    "modal": modal[key],
+                    "difference": difference,
+                    "tolerance": tolerance,
+                    "passed": abs(difference) <= tolerance + 1e-12,
+                }
+            )
     return rows
 
 
@@ -102,36 +141,40 @@ class BenchRow:
         }
 
 
-def bench_exact(
+def bench_model(
+    model: str,
     catenary: str = "en50318-2002",
     pantograph: str = "en50318-2002",
     speed_kmh: float = 300.0,
     *,
-    dt_s: float = DEFAULT_DT_S,
+    dt_s: float | None = None,
     repeats: int = 5,
 ) -> BenchRow:
-    """Time full passes of the exact model; the first call (numba load or compile) is timed apart.
+    """Time full passes of one model; the first call (numba load or compile) is timed apart.
 
-    Each timed pass builds a fresh :class:`Simulator` (the catenary comes from the disk cache) and
-    runs it with no history recorded, so the figure is the cost a training loop would see.
+    Each timed pass builds a fresh :class:`Simulator` (its catenary comes from the disk cache) and
+    runs it with no history recorded, every dropper checked at every step: the cost a training
+    loop would see.
     """
+    dt_s = DEFAULT_DT_S[model] if dt_s is None else dt_s
     t0 = time.perf_counter()
-    warm = Simulator(catenary, pantograph, speed_kmh, dt_s=dt_s, record=False)
+    warm = Simulator(catenary, pantograph, speed_kmh, dt_s=dt_s, model=model, record=False)
     warm.step(0.0, 1)
     first_call = time.perf_counter() - t0
     walls = []
     steps = warm.n_steps_total
     for _ in range(repeats):
         t0 = time.perf_counter()
-        sim = Simulator(catenary, pantograph, speed_kmh, dt_s=dt_s, record=False)
+        sim = Simulator(catenary, pantograph, speed_kmh, dt_s=dt_s, model=model, record=False)
         sim.step(0.0, sim.n_steps_total)
         walls.append(time.perf_counter() - t0)
+    n_dofs = warm.catenary.n_dofs if warm.modal is None else warm.modal.n_dofs
     return BenchRow(
-        model="exact",
+        model=model,
         catenary=catenary,
         speed_kmh=speed_kmh,
         dt_s=dt_s,
-        n_dofs=warm.catenary.n_dofs,
+        n_dofs=n_dofs,
         physics_steps=steps,
         simulated_s=steps * dt_s,
         first_call_s=first_call,

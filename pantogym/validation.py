@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .metrics import STATISTIC_KEYS
-from .simulator import DEFAULT_DT_S, simulate
+from .simulator import simulate
 
 __all__ = ["ACCEPTED_RANGES", "VALIDATION_SPEEDS_KMH", "QuantityCheck", "validate_en50318"]
 
@@ -54,10 +54,8 @@ class QuantityCheck:
         return self.low <= self.value <= self.high
 
 
-def validate_en50318(
-    *, dt_s: float = DEFAULT_DT_S, progress: bool | None = None
-) -> tuple[dict[str, dict[str, float]], list[QuantityCheck]]:
-    """Run the EN 50318:2002 reference model at both speeds.
+def validate_en50318(*, model: str = "modal", progress: bool | None = None) -> tuple[dict[str, dict[str, float]], list[QuantityCheck]]:
+    """Run the EN 50318:2002 reference model at both speeds with ``model`` at its default settings.
 
     Returns the statistics per speed (keys as strings, as in ``pantogym validate --json``) and one
     check per quantity and speed.
@@ -65,7 +63,7 @@ def validate_en50318(
     results: dict[str, dict[str, float]] = {}
     checks: list[QuantityCheck] = []
     for speed in VALIDATION_SPEEDS_KMH:
-        stats = simulate("en50318-2002", "en50318-2002", speed, dt_s=dt_s, progress=progress).statistics()[0]
+        stats = simulate("en50318-2002", "en50318-2002", speed, model=model, progress=progress).statistics()[0]
         results[str(speed)] = stats
         for key in STATISTIC_KEYS:
             low, high = ACCEPTED_RANGES[speed][key]

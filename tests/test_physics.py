@@ -11,6 +11,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
@@ -30,7 +31,7 @@ def _wire_dof(model, x_m: float) -> int:
 def test_wave_speed_of_the_contact_wire_matches_sqrt_tension_over_mass():
     """A force step at 200 m reaches 250 m and 300 m 50 m / c apart, c = sqrt(T / rho)."""
     catenary = free_string_catenary(400.0)
-    sim = Simulator(catenary, "en50318-2002", 1.0, start_m=200.0)
+    sim = Simulator(catenary, "en50318-2002", 1.0, start_m=200.0, model="exact")
     model = sim.catenary
     dof_250, dof_300 = _wire_dof(model, 250.0), _wire_dof(model, 300.0)
     n_steps = int(2.2 / sim.dt_s)  # before the wave reflected at 400 m is back at 300 m (2.46 s)
@@ -187,8 +188,11 @@ def test_static_state_carries_the_weight_and_keeps_the_design_profile():
         np.testing.assert_allclose(design, -4 * cfg.presag.mid_span_m * xi * (1 - xi), atol=1e-9)
 
 
-def _quasi_static_run(actuator_n: float, x_m: float = 270.0, seconds: float = 4.0):
-    sim = Simulator(damped_en50318(), "en50318-2002", 0.01, start_m=x_m, record=False)
+MODELS = pytest.mark.parametrize("model", ["exact", "modal"])
+
+
+def _quasi_static_run(actuator_n: float, model: str, x_m: float = 270.0, seconds: float = 4.0):
+    sim = Simulator(damped_en50318(), "en50318-2002", 0.01, start_m=x_m, record=False, model=model)
     sim.step(actuator_n, int(seconds / sim.dt_s))
     return sim
 
@@ -200,8 +204,9 @@ def _wire_uplift_at_contact(sim) -> float:
     return float(sum(v * u[d] for d, v in zip(dofs, values) if d >= 0))
 
 
-def test_slow_pantograph_lifts_the_wire_by_force_times_static_elasticity():
-    sim = _quasi_static_run(0.0)
+@MODELS
+def test_slow_pantograph_lifts_the_wire_by_force_times_static_elasticity(model):
+    sim = _quasi_static_run(0.0, model)
     force = float(sim.contact_force_n[0])
     elasticity = float(sim.catenary.static_elasticity_mm_per_n(float(sim.positions_m[0]))[0]) * 1e-3
     assert 100.0 < force < 121.0
@@ -247,9 +252,10 @@ def _static_solve_with_slack(model, x_m: float, force_n: float):
     return uplift, slack, u
 
 
-def test_slack_droppers_under_a_large_uplift_match_a_separate_static_solve():
+@MODELS
+def test_slack_droppers_under_a_large_uplift_match_a_separate_static_solve(model):
     # 400 N more on the frame, the head between two droppers: the droppers near it go slack
-    sim = _quasi_static_run(400.0, x_m=266.75)
+    sim = _quasi_static_run(400.0, model, x_m=266.75)
     force = float(sim.contact_force_n[0])
     x = float(sim.positions_m[0])
     uplift, slack, _ = _static_solve_with_slack(sim.catenary, x, force)
@@ -273,7 +279,7 @@ def test_free_vibration_conserves_energy_with_damping_off():
     catenary = dataclasses.replace(load_catenary("en50318-2002"), damping=Damping(alpha_per_s=0.0, beta_s=0.0))
     base = load_pantograph("en50318-2002")
     pantograph = dataclasses.replace(base, masses=tuple(dataclasses.replace(m, damping_n_s_per_m=0.0) for m in base.masses))
-    sim = Simulator(catenary, pantograph, 0.01, start_m=200.25, record=False)  # midway between two droppers
+    sim = Simulator(catenary, pantograph, 0.01, start_m=200.25, record=False, model="exact")  # midway between two droppers
     model, pan = sim.catenary, sim.pantograph
     mass, stiffness = banded_to_dense(model.mass_band), banded_to_dense(model.stiffness_band)
     k_c = pan.contact_stiffness_n_per_m
@@ -307,22 +313,24 @@ def test_free_vibration_conserves_energy_with_damping_off():
     assert not sim.slack_droppers.any()
 
 
-def test_too_small_uplift_force_loses_contact_and_never_pulls():
-    weak = simulate("en50318-2002", en50318_pantograph(static_force_n=40.0), 300.0)
+@MODELS
+def test_too_small_uplift_force_loses_contact_and_never_pulls(model):
+    weak = simulate("en50318-2002", en50318_pantograph(static_force_n=40.0), 300.0, model=model)
     stats = weak.statistics()[0]
     assert stats["loss_pct"] > 0.5
     assert weak.contact_force_n.min() == 0.0  # separated, never negative (no adhesion)
-    nominal = simulate("en50318-2002", "en50318-2002", 300.0).statistics()[0]
+    nominal = simulate("en50318-2002", "en50318-2002", 300.0, model=model).statistics()[0]
     assert nominal["loss_pct"] == 0.0
 
 
-def test_two_pantographs_interact_through_the_wire():
-    dual = simulate("en50318-2002", "en50318-2002", 250.0, n_pantographs=2, spacing_m=200.0)
+@MODELS
+def test_two_pantographs_interact_through_the_wire(model):
+    dual = simulate("en50318-2002", "en50318-2002", 250.0, n_pantographs=2, spacing_m=200.0, model=model)
     lead, trail = dual.statistics()
     assert abs(trail["sigma"] - lead["sigma"]) > 1.0  # the trailing one meets the leading one's waves
     # The trailing pantograph enters the section 200 m / v after the leading one; its waves close
     # on the leader at c - v. Until then the leader's record equals a solo run.
-    solo = simulate("en50318-2002", "en50318-2002", 250.0)
+    solo = simulate("en50318-2002", "en50318-2002", 250.0, model=model)
     c = load_catenary("en50318-2002").wave_speed_m_per_s
     v = 250.0 / 3.6
     enters = int(200.0 / v / dual.dt_s)
@@ -333,12 +341,13 @@ def test_two_pantographs_interact_through_the_wire():
     assert np.max(np.abs(dual.contact_force_n[0, later] - solo.contact_force_n[0, later])) > 2.0
 
 
-def test_mean_contact_force_is_uplift_less_the_mean_roof_spring_force():
+@MODELS
+def test_mean_contact_force_is_uplift_less_the_mean_roof_spring_force(model):
     """Momentum balance of the pantograph over the evaluation section (time T).
 
     mean(F) = F_up - k_roof mean(z_frame) - c_roof (z_frame(T) - z_frame(0)) / T - sum_i m_i (v_i(T) - v_i(0)) / T
     """
-    sim = Simulator("en50318-2002", "en50318-2002", 250.0, record=False)
+    sim = Simulator("en50318-2002", "en50318-2002", 250.0, record=False, model=model)
     start, end = sim.catenary.config.evaluation_range_m
     forces, frames, states = [], [], []
     while sim.steps_left:

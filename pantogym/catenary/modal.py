@@ -13,7 +13,9 @@ Phi its lowest fixed-interface modes (boundary held), up to ``cutoff_hz``. A sla
 exact change of a physical spring, as in the full model. The contact point lies inside a segment:
 its height is interpolated from the segment's boundary DOFs and modes, plus the static response of
 the truncated modes to the contact force (the residual flexibility of the segment at the contact
-point), so the contact stiffness seen by the pantograph is exact statically.
+point), so the contact stiffness the pantograph sees is exact statically. (Their steady response
+to the moving load, phi phi^T / (omega^2 - (k v)^2), was tried as well: it agreed no better with
+the exact model, so the simpler static form stays.)
 
 Structure the kernel exploits: the modes have unit mass and diagonal stiffness; each mode couples
 (through mass only) to the boundary DOFs at its segment's two ends. Eliminating the modes leaves a
@@ -37,14 +39,9 @@ import scipy.linalg
 from .fe import BandedAssembler
 from .model import MODEL_VERSION, CatenaryModel, build_catenary_model, cache_dir
 
-__all__ = ["ModalCatenary", "build_modal_catenary", "DEFAULT_CUTOFF_HZ"]
+__all__ = ["ModalCatenary", "build_modal_catenary"]
 
-MODAL_VERSION = "1"
-
-# Highest fixed-interface mode kept per segment, contact wire and messenger. Agreement with the
-# exact model within the project's tolerances, and convergence when the basis is doubled, are
-# tests (tests/test_modal.py); the study behind these values is `pantogym modal-study`.
-DEFAULT_CUTOFF_HZ = (100.0, 60.0)
+MODAL_VERSION = "3"
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,7 +61,8 @@ class ModalCatenary:
         element_boundary_shape: (n_e, n_edof, 4) element DOF values per unit boundary DOF.
         element_mode_start, element_mode_count: (n_e,) the segment's modes.
         element_mode_shape: (n_e, n_edof, k_max) element DOF values per unit mode.
-        element_residual: (n_e, n_edof, n_edof) residual flexibility of the truncated modes (m/N).
+        element_residual: (n_e, n_edof, n_edof) static flexibility of the segment's truncated modes
+            at the element's DOFs (m/N): sum over them of phi phi^T / omega^2.
         dropper_contact_dof, dropper_messenger_dof: (n_d,) boundary DOFs of each dropper.
         support_contact_dof: (n_s,) boundary DOF of the contact wire at each support (-1 at the ends).
         reduction_rows, reduction_cols, reduction_vals: the map to FE DOFs as triplets (:meth:`to_full`).
@@ -102,6 +100,26 @@ class ModalCatenary:
     @property
     def n_dofs(self) -> int:
         return self.n_boundary + self.n_modes
+
+    def segment_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Modes grouped by segment, as the kernel loops over them.
+
+        Returns ``starts`` (n_seg + 1,): segment k owns modes starts[k]:starts[k+1]; ``dofs``
+        (n_seg, 4): the boundary DOFs its modes couple to; ``masses`` (4, n_q): each mode's coupling
+        mass to those DOFs. Unused slots point at DOF 0 with mass 0, so loops need no branch.
+        """
+        dofs_per_mode = self.mode_coupling_dof
+        n_q, n_c = dofs_per_mode.shape
+        new_segment = np.ones(n_q, dtype=bool)
+        if n_q:
+            new_segment[1:] = np.any(dofs_per_mode[1:] != dofs_per_mode[:-1], axis=1)
+        starts = np.append(np.flatnonzero(new_segment), n_q).astype(np.int64)
+        dofs = np.zeros((len(starts) - 1, 4), dtype=np.int64)
+        masses = np.zeros((4, n_q))
+        valid = dofs_per_mode >= 0
+        dofs[:, :n_c] = np.where(valid[starts[:-1]], dofs_per_mode[starts[:-1]], 0)
+        masses[:n_c] = np.where(valid, self.mode_coupling_mass, 0.0).T
+        return starts, dofs, masses
 
     def to_full(self, reduced: np.ndarray) -> np.ndarray:
         """FE DOF values (n_fe,) of a reduced state vector (n_b + n_q,)."""
@@ -168,16 +186,18 @@ def _reduce(fe: CatenaryModel, cutoff_hz: tuple[float, float]) -> dict[str, np.n
             ends = np.array([d for s in (a, b) for d in dofs[s] if d >= 0], dtype=np.int64)
             if len(interior) == 0:
                 if wire == "contact":
-                    segment_info.append((a, b, ends, np.zeros((0, len(ends))), np.zeros((0, 0)), np.zeros((0, 0)), mode_count, interior))
+                    segment_info.append(
+                        (a, b, ends, np.zeros((0, len(ends))), np.zeros((0, 0)), (np.zeros(0), np.zeros((0, 0))), mode_count, interior)
+                    )
                 continue
             k_ii = _dense_block(fe.stiffness_band, interior, interior)
             m_ii = _dense_block(fe.mass_band, interior, interior)
             k_ib = _dense_block(fe.stiffness_band, interior, ends)
             m_ib = _dense_block(fe.mass_band, interior, ends)
             psi = -np.linalg.solve(k_ii, k_ib)
-            lam, phi = scipy.linalg.eigh(k_ii, m_ii)
-            keep = lam <= omega_cut_sq
-            lam, phi = lam[keep], phi[:, keep]
+            lam_all, phi_all = scipy.linalg.eigh(k_ii, m_ii)
+            keep = lam_all <= omega_cut_sq
+            lam, phi = lam_all[keep], phi_all[:, keep]
             # Boundary contributions of the condensed segment (exactly the FE's for the static part).
             m_red = m_ib.T @ psi + psi.T @ m_ib + psi.T @ m_ii @ psi
             k_red = k_ib.T @ psi  # K_bi Psi (K_bb itself is in the boundary block)
@@ -198,8 +218,7 @@ def _reduce(fe: CatenaryModel, cutoff_hz: tuple[float, float]) -> dict[str, np.n
                 t_cols.append(np.tile(n_b + mode_count + np.arange(len(lam)), len(interior)))
                 t_vals.append(phi.ravel())
             if wire == "contact":
-                residual = np.linalg.inv(k_ii) - phi @ np.diag(1.0 / lam) @ phi.T if len(lam) else np.linalg.inv(k_ii)
-                segment_info.append((a, b, ends, psi, phi, residual, mode_count, interior))
+                segment_info.append((a, b, ends, psi, phi, (lam_all[~keep], phi_all[:, ~keep]), mode_count, interior))
             mode_count += len(lam)
 
     # Boundary matrices, banded.
@@ -241,7 +260,7 @@ def _reduce(fe: CatenaryModel, cutoff_hz: tuple[float, float]) -> dict[str, np.n
     element_mode_count = np.zeros(n_e, dtype=np.int64)
     element_mode_shape = np.zeros((n_e, n_edof, k_max))
     element_residual = np.zeros((n_e, n_edof, n_edof))
-    for s_idx, (a, b, ends, psi, phi, residual, mode_start, interior) in enumerate(segment_info):
+    for s_idx, (a, b, ends, psi, phi, (lam_t, phi_t), mode_start, interior) in enumerate(segment_info):
         position = {int(d): i for i, d in enumerate(interior)}
         end_pos = {int(d): i for i, d in enumerate(ends)}
         for e in range(a, b):
@@ -249,6 +268,7 @@ def _reduce(fe: CatenaryModel, cutoff_hz: tuple[float, float]) -> dict[str, np.n
             element_boundary_dof[e, : len(ends)] = reduced_of_fe[ends]
             element_mode_start[e] = n_b + mode_start
             element_mode_count[e] = phi.shape[1]
+            truncated = np.zeros((n_edof, len(lam_t)))
             fe_dofs = [fe.contact_dofs[e, 0], fe.contact_dofs[e + 1, 0]]
             if fe.contact_is_beam:
                 fe_dofs = [fe.contact_dofs[e, 0], fe.contact_dofs[e, 1], fe.contact_dofs[e + 1, 0], fe.contact_dofs[e + 1, 1]]
@@ -261,9 +281,8 @@ def _reduce(fe: CatenaryModel, cutoff_hz: tuple[float, float]) -> dict[str, np.n
                     i = position[int(d)]
                     element_boundary_shape[e, r, : len(ends)] = psi[i]
                     element_mode_shape[e, r, : phi.shape[1]] = phi[i]
-                    for r2, d2 in enumerate(fe_dofs):
-                        if d2 >= 0 and int(d2) in position:
-                            element_residual[e, r, r2] = residual[i, position[int(d2)]]
+                    truncated[r] = phi_t[i]
+            element_residual[e] = (truncated / lam_t) @ truncated.T
 
     return {
         "boundary_mass_band": mass_band,
@@ -287,17 +306,18 @@ def _reduce(fe: CatenaryModel, cutoff_hz: tuple[float, float]) -> dict[str, np.n
     }
 
 
-def build_modal_catenary(
-    catenary, *, cutoff_hz: "float | tuple[float, float]" = DEFAULT_CUTOFF_HZ, use_cache: bool = True
-) -> ModalCatenary:
+def build_modal_catenary(catenary, *, cutoff_hz: float | tuple[float, float] | None = None, use_cache: bool = True) -> ModalCatenary:
     """Build (or load from the disk cache) the Craig-Bampton reduction of a catenary's FE model.
 
     ``catenary`` is a config name, path, loaded config, or a built :class:`CatenaryModel`.
     ``cutoff_hz`` is the highest fixed-interface mode kept, one value for both wires or a pair
-    (contact wire, messenger); ``inf`` keeps every mode (the reduction is then exact). The cache is
-    keyed by the FE model's key, the cutoffs and the reduction's version.
+    (contact wire, messenger); ``inf`` keeps every mode (the reduction is then exact); ``None``
+    takes the config's ``mesh.modal_cutoff_hz``. The cache is keyed by the FE model's key, the
+    cutoffs and the reduction's version.
     """
     fe = catenary if isinstance(catenary, CatenaryModel) else build_catenary_model(catenary, use_cache=use_cache)
+    if cutoff_hz is None:
+        cutoff_hz = fe.config.mesh.modal_cutoff_hz
     pair = tuple(cutoff_hz) if isinstance(cutoff_hz, (tuple, list)) else (cutoff_hz, cutoff_hz)
     if len(pair) != 2 or not all(isinstance(c, (int, float)) and c > 0 for c in pair):
         raise ValueError(f"cutoff_hz must be > 0, or a pair of such (contact wire, messenger); inf keeps every mode; got {cutoff_hz!r}")

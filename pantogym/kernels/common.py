@@ -2,7 +2,7 @@
 
 Both kernels advance M a + C v + K u = f with implicit Newmark (average acceleration: beta = 1/4,
 gamma = 1/2): with a0 = 4/dt^2, a1 = 2/dt, a2 = 4/dt, the step solves
-S u+ = M (a0 u + a2 v + a) + C (a1 u + v) + f with S = K + a1 C + a0 M.
+S u+ = M q1 + C q2 + f with S = K + a1 C + a0 M, q1 = a0 u + a2 v + a and q2 = a1 u + v.
 """
 
 from __future__ import annotations
@@ -139,27 +139,20 @@ def solve_contact(gap0, coupling, head_compliance, k_c, force):
 
 
 @njit(cache=True)
-def newmark_predictors(u, v, acc, a0, a1, a2, q1, q2):
-    """q1 = a0 u + a2 v + a and q2 = a1 u + v: the state's part of the next step's right-hand side."""
-    for i in range(u.shape[0]):
-        q1[i] = a0 * u[i] + a2 * v[i] + acc[i]
-        q2[i] = a1 * u[i] + v[i]
+def newmark_advance(u, q1, q2, u_new, a0, a1, a2, start, stop):
+    """Move the catenary state to the new time, for DOFs ``start`` to ``stop``.
 
-
-@njit(cache=True)
-def newmark_update(u, v, acc, u_new, a0, a1, a2, dt, q1, q2):
-    """Accelerations, velocities and displacements at the new time from the solved displacements.
-
-    Also forms the next step's predictors (see :func:`newmark_predictors`) in the same pass.
+    The state is (u, q1, q2) with q1 = a0 u + a2 v + a and q2 = a1 u + v, the parts of the next
+    step's right-hand side M q1 + C q2; with average acceleration a+ = a0 u+ - q1 and
+    v+ = a1 u+ - q2, so q1+ = 4 a0 u+ - a2 q2 - q1 and q2+ = 2 a1 u+ - q2 (v and a are never stored).
     """
-    for i in range(u.shape[0]):
-        a_new = a0 * (u_new[i] - u[i]) - a2 * v[i] - acc[i]
-        v_new = v[i] + 0.5 * dt * (acc[i] + a_new)
-        acc[i] = a_new
-        v[i] = v_new
-        u[i] = u_new[i]
-        q1[i] = a0 * u_new[i] + a2 * v_new + a_new
-        q2[i] = a1 * u_new[i] + v_new
+    for i in range(start, stop):
+        x = u_new[i]
+        q1_old = q1[i]
+        q2_old = q2[i]
+        q1[i] = 4.0 * a0 * x - a2 * q2_old - q1_old
+        q2[i] = 2.0 * a1 * x - q2_old
+        u[i] = x
 
 
 @njit(cache=True)

@@ -38,8 +38,7 @@ from .common import (
     add_slack_forces,
     check_droppers,
     factor_matches,
-    newmark_predictors,
-    newmark_update,
+    newmark_advance,
     predict_pantographs,
     refactor_for_slack,
     solve_contact,
@@ -84,7 +83,12 @@ def static_height_at(e, nv, values, contact_height, contact_slope, is_beam):
     if nv == 0:
         return 0.0
     if is_beam:
-        return values[0] * contact_height[e] + values[1] * contact_slope[e] + values[2] * contact_height[e + 1] + values[3] * contact_slope[e + 1]
+        return (
+            values[0] * contact_height[e]
+            + values[1] * contact_slope[e]
+            + values[2] * contact_height[e + 1]
+            + values[3] * contact_slope[e + 1]
+        )
     return values[0] * contact_height[e] + values[1] * contact_height[e + 1]
 
 
@@ -92,10 +96,10 @@ def static_height_at(e, nv, values, contact_height, contact_slope, is_beam):
 def advance_exact(
     n_steps,
     actuator_force_n,
-    # catenary state
+    # catenary state: displacements and the Newmark predictors (see common.newmark_advance)
     u,
-    v,
-    acc,
+    q1,
+    q2,
     slack,
     factor,
     factor_slack,
@@ -155,11 +159,9 @@ def advance_exact(
     n_d = dropper_c.shape[0]
     n_p, n_m = z.shape
     head = n_m - 1
-    q1 = work[0]
-    q2 = work[1]
-    r = work[2]
-    rr = work[3]
-    ubar = work[4]
+    r = work[0]
+    rr = work[1]
+    ubar = work[2]
     trial = np.empty(n_d, dtype=np.bool_)
     new_slack = np.empty(n_d, dtype=np.bool_)
     cdofs = np.empty((n_p, 4), dtype=np.int64)
@@ -175,13 +177,14 @@ def advance_exact(
     for p in range(n_p):
         head_compliance[p] = p_effective_inverse[head, head]
 
-    newmark_predictors(u, v, acc, a0, a1, a2, q1, q2)
     for step in range(n_steps):
         k_step = int_state[0] + 1
         t = k_step * dt
-        # Newmark predictors and the slack-independent right-hand side.
+        # The slack-independent right-hand side.
         band_symmetric_matvec2(mass_band, q1, damping_band, q2, r)
-        predict_pantographs(z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n, a0, a1, a2, z0)
+        predict_pantographs(
+            z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n, a0, a1, a2, z0
+        )
         for p in range(n_p):
             e, nv = contact_shape(start_x[p] + speed * t, station_x, contact_dofs, is_beam, cdofs[p], cvals[p])
             n_cv[p] = nv
@@ -244,7 +247,9 @@ def advance_exact(
                         col = columns[p, j]
                         for i in range(n):
                             ubar[i] += fj * col[i]
-            if check_droppers(ubar, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations):
+            if check_droppers(
+                ubar, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations
+            ):
                 converged = True
                 break
         diagnostics[DIAG_SLACK_ITERATIONS] += iterations
@@ -252,7 +257,7 @@ def advance_exact(
         if not converged:
             diagnostics[DIAG_UNCONVERGED_STEPS] += 1
 
-        newmark_update(u, v, acc, ubar, a0, a1, a2, dt, q1, q2)
+        newmark_advance(u, q1, q2, ubar, a0, a1, a2, 0, n)
         slack[:] = trial
         finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
         for p in range(n_p):

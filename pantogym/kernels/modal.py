@@ -33,8 +33,7 @@ from .common import (
     add_slack_forces,
     check_droppers,
     factor_matches,
-    newmark_predictors,
-    newmark_update,
+    newmark_advance,
     predict_pantographs,
     refactor_for_slack,
     solve_contact,
@@ -42,15 +41,73 @@ from .common import (
 )
 from .exact import contact_shape, static_height_at
 
+# Reassociation and contraction only (no 'nnan'/'ninf', so NaN checks still work): lets LLVM
+# vectorise the streaming loops over the modes, whose sums it may then add in another order.
+STREAMING_FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
+
+
+@njit(cache=True, fastmath=STREAMING_FASTMATH)
+def _right_hand_side(
+    q1, q2, alpha, gamma, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, y_b, base_b, r_q
+):
+    """The state's part of the right-hand side, M q1 + C q2, with the modes eliminated from the
+    boundary rows: r_q (mode rows) and base_b = r_b - gamma M_bq D^-1 r_q (boundary rows).
+
+    Mode j's row: q1_j + (alpha + beta lambda_j) q2_j + m_j^T (q1_b + alpha q2_b); its column adds
+    m_j (q1_j + alpha q2_j) to the boundary rows. Segment by segment, so that the inner loops
+    stream over the modes and the boundary values stay in registers.
+    """
+    n_b = base_b.shape[0]
+    band_symmetric_matvec2(mass_band, q1[:n_b], damping_band, q2[:n_b], base_b)
+    for i in range(n_b):
+        y_b[i] = q1[i] + alpha * q2[i]
+    for k in range(segment_dof.shape[0]):
+        d0, d1, d2, d3 = segment_dof[k, 0], segment_dof[k, 1], segment_dof[k, 2], segment_dof[k, 3]
+        y0, y1, y2, y3 = y_b[d0], y_b[d1], y_b[d2], y_b[d3]
+        w0 = w1 = w2 = w3 = 0.0
+        for j in range(segment_start[k], segment_start[k + 1]):
+            i = n_b + j
+            m0, m1, m2, m3 = mode_mass[0, j], mode_mass[1, j], mode_mass[2, j], mode_mass[3, j]
+            s = q1[i] + mode_damping[j] * q2[i] + m0 * y0 + m1 * y1 + m2 * y2 + m3 * y3
+            r_q[j] = s
+            w = q1[i] + alpha * q2[i] - gamma * s * mode_inverse_d[j]
+            w0 += m0 * w
+            w1 += m1 * w
+            w2 += m2 * w
+            w3 += m3 * w
+        base_b[d0] += w0
+        base_b[d1] += w1
+        base_b[d2] += w2
+        base_b[d3] += w3
+
+
+@njit(cache=True, fastmath=STREAMING_FASTMATH)
+def _advance_modes(u, q1, q2, r_q, gamma, a0, a1, a2, mode_inverse_d, segment_start, segment_dof, mode_mass, n_b):
+    """Solve the mode rows, d_j u_j = r_q_j - gamma m_j^T u_b (u_b already new), and move the modes'
+    state to the new time (as common.newmark_advance), segment by segment."""
+    for k in range(segment_dof.shape[0]):
+        u0, u1, u2, u3 = u[segment_dof[k, 0]], u[segment_dof[k, 1]], u[segment_dof[k, 2]], u[segment_dof[k, 3]]
+        for j in range(segment_start[k], segment_start[k + 1]):
+            i = n_b + j
+            x = (
+                r_q[j] - gamma * (mode_mass[0, j] * u0 + mode_mass[1, j] * u1 + mode_mass[2, j] * u2 + mode_mass[3, j] * u3)
+            ) * mode_inverse_d[j]
+            q1_old = q1[i]
+            q2_old = q2[i]
+            q1[i] = 4.0 * a0 * x - a2 * q2_old - q1_old
+            q2[i] = 2.0 * a1 * x - q2_old
+            u[i] = x
+
 
 @njit(cache=True)
 def advance_modal(
     n_steps,
     actuator_force_n,
-    # reduced catenary state (boundary DOFs first, then modes)
+    # reduced catenary state (boundary DOFs first, then modes): displacements and the Newmark
+    # predictors (see common.newmark_advance)
     u,
-    v,
-    acc,
+    q1,
+    q2,
     slack,
     factor,
     factor_slack,
@@ -66,10 +123,13 @@ def advance_modal(
     schur_taut,
     boundary_mass_band,
     boundary_damping_band,
-    mode_eigenvalue,
+    mode_damping,
     mode_inverse_d,
     coupling_dof,
     coupling_mass,
+    segment_start,
+    segment_dof,
+    mode_mass,
     dropper_c,
     dropper_m,
     dropper_k,
@@ -126,13 +186,12 @@ def advance_modal(
     n_d = dropper_c.shape[0]
     n_p, n_m = z.shape
     head = n_m - 1
-    q1 = work[0]
-    q2 = work[1]
-    ubar = work[2]
-    r_q = work[3, :n_q]
-    base_b = work[4, :n_b]
-    rr_b = work[5, :n_b]
-    ubar_b = work[6, :n_b]
+    ubar = work[0]
+    r_q = work[1, :n_q]
+    base_b = work[2, :n_b]
+    rr_b = work[3, :n_b]
+    ubar_b = work[4, :n_b]
+    y_b = work[5, :n_b]
     n_c = coupling_dof.shape[1]
     trial = np.empty(n_d, dtype=np.bool_)
     new_slack = np.empty(n_d, dtype=np.bool_)
@@ -153,28 +212,28 @@ def advance_modal(
     for p in range(n_p):
         head_compliance[p] = p_effective_inverse[head, head]
 
-    newmark_predictors(u, v, acc, a0, a1, a2, q1, q2)
+    _right_hand_side(
+        q1,
+        q2,
+        alpha,
+        gamma,
+        boundary_mass_band,
+        boundary_damping_band,
+        mode_damping,
+        mode_inverse_d,
+        segment_start,
+        segment_dof,
+        mode_mass,
+        y_b,
+        base_b,
+        r_q,
+    )
     for step in range(n_steps):
         k_step = int_state[0] + 1
         t = k_step * dt
-        # Newmark predictors and the slack-independent right-hand side r = M q1 + C q2, with the
-        # modes already eliminated from the boundary rows: base_b = r_b - gamma M_bq D^-1 r_q.
-        band_symmetric_matvec2(boundary_mass_band, q1[:n_b], boundary_damping_band, q2[:n_b], base_b)
-        for j in range(n_q):
-            i = n_b + j
-            y = q1[i] + alpha * q2[i]
-            s = y + beta_r * mode_eigenvalue[j] * q2[i]
-            for c in range(n_c):
-                b = coupling_dof[j, c]
-                if b >= 0:
-                    s += coupling_mass[j, c] * (q1[b] + alpha * q2[b])
-            r_q[j] = s
-            t_j = gamma * s * mode_inverse_d[j]
-            for c in range(n_c):
-                b = coupling_dof[j, c]
-                if b >= 0:
-                    base_b[b] += coupling_mass[j, c] * (y - t_j)
-        predict_pantographs(z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n, a0, a1, a2, z0)
+        predict_pantographs(
+            z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n, a0, a1, a2, z0
+        )
         # Contact points: the element, its reduced shape g and the residual flexibility there.
         for p in range(n_p):
             e, nv = contact_shape(start_x[p] + speed * t, station_x, contact_dofs, is_beam, fe_dofs[p], shape[p])
@@ -288,29 +347,41 @@ def advance_modal(
                 for p in range(n_p):
                     s += force[p] * response_b[p, i]
                 ubar[i] = s
-            if check_droppers(ubar, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations):
+            if check_droppers(
+                ubar, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations
+            ):
                 converged = True
                 break
         diagnostics[DIAG_SLACK_ITERATIONS] += iterations
         diagnostics[DIAG_MAX_SLACK_ITERATIONS] = max(diagnostics[DIAG_MAX_SLACK_ITERATIONS], iterations)
         if not converged:
             diagnostics[DIAG_UNCONVERGED_STEPS] += 1
-        # The modes, once: S_qq u_q = r_q + sum_p F_p g_q - S_qb u_b.
+        # The modes, once: S_qq u_q = r_q + sum_p F_p g_q - S_qb u_b; then the new state and the
+        # next step's right-hand side (it depends on the state only), in one pass over the modes.
         for p in range(n_p):
             if n_shape[p] > 0 and force[p] != 0.0:
                 e = elements[p]
                 start = element_mode_start[e] - n_b
                 for j in range(element_mode_count[e]):
                     r_q[start + j] += force[p] * g_q[p, j]
-        for j in range(n_q):
-            s = r_q[j]
-            for c in range(n_c):
-                b = coupling_dof[j, c]
-                if b >= 0:
-                    s -= gamma * coupling_mass[j, c] * ubar[b]
-            ubar[n_b + j] = s * mode_inverse_d[j]
-
-        newmark_update(u, v, acc, ubar, a0, a1, a2, dt, q1, q2)
+        newmark_advance(u, q1, q2, ubar, a0, a1, a2, 0, n_b)
+        _advance_modes(u, q1, q2, r_q, gamma, a0, a1, a2, mode_inverse_d, segment_start, segment_dof, mode_mass, n_b)
+        _right_hand_side(
+            q1,
+            q2,
+            alpha,
+            gamma,
+            boundary_mass_band,
+            boundary_damping_band,
+            mode_damping,
+            mode_inverse_d,
+            segment_start,
+            segment_dof,
+            mode_mass,
+            y_b,
+            base_b,
+            r_q,
+        )
         slack[:] = trial
         finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
         for p in range(n_p):
