@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .catenary.fe import BandedAssembler
 from .catenary.modal import ModalCatenary, build_modal_catenary
 from .catenary.model import CatenaryModel, build_catenary_model
 from .config import CatenaryConfig, PantographConfig
@@ -227,23 +226,26 @@ class Simulator:
             stiffness_factor = 1.0 + a1 * beta
             mode_d = stiffness_factor * mod.mode_eigenvalue + gamma
             s_bb = stiffness_factor * mod.boundary_stiffness_band + gamma * mod.boundary_mass_band
-            schur = BandedAssembler(n_b, s_bb.shape[0] - 1)
-            schur.band[:] = s_bb
-            for j in range(mod.n_modes):
-                m_j = mod.mode_coupling_mass[j]
-                schur.add(mod.mode_coupling_dof[j], -(gamma**2 / mode_d[j]) * np.outer(m_j, m_j))
+            # Sigma = S_bb - gamma^2 sum_j m_j m_j^T / d_j, into S_bb's lower band
+            schur = s_bb.copy()
+            dof, mass = mod.mode_coupling_dof, mod.mode_coupling_mass
+            for c1 in range(dof.shape[1]):
+                for c2 in range(dof.shape[1]):
+                    keep = (dof[:, c1] >= 0) & (dof[:, c2] >= dof[:, c1])
+                    rows, cols = dof[keep, c2], dof[keep, c1]
+                    np.add.at(schur, (rows - cols, cols), -(gamma**2) * mass[keep, c1] * mass[keep, c2] / mode_d[keep])
             damping_band = alpha * mod.boundary_mass_band + beta * mod.boundary_stiffness_band
             self._u, self._q1, self._q2 = np.zeros(n), np.zeros(n), np.zeros(n)
             # invalid couplings point at DOF 0 with mass 0: the kernel's loops need no branch
             coupling_dof = np.where(mod.mode_coupling_dof >= 0, mod.mode_coupling_dof, 0)
             coupling_mass = np.where(mod.mode_coupling_dof >= 0, mod.mode_coupling_mass, 0.0)
             state = (
-                self._u, self._q1, self._q2, self._slack, np.zeros_like(schur.band), np.zeros(n_d, dtype=np.bool_),
+                self._u, self._q1, self._q2, self._slack, np.zeros_like(schur), np.zeros(n_d, dtype=np.bool_),
                 np.zeros((n_p, 4, n_b)), np.full(n_p, -1, dtype=np.int64), self._int_state,
                 self._z, self._zv, self._za, self._force,
             )  # fmt: skip
             params = (
-                schur.band, mod.boundary_mass_band, damping_band, alpha + beta * mod.mode_eigenvalue, 1.0 / mode_d,
+                schur, mod.boundary_mass_band, damping_band, alpha + beta * mod.mode_eigenvalue, 1.0 / mode_d,
                 coupling_dof, coupling_mass, *mod.segment_layout(), mod.dropper_contact_dof, mod.dropper_messenger_dof, *droppers,
                 *contact_geometry, mod.element_segment, mod.element_boundary_dof, mod.element_boundary_shape,
                 mod.element_mode_start, mod.element_mode_count, mod.element_mode_shape, mod.element_residual,

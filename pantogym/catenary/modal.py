@@ -30,14 +30,13 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
 from .fe import BandedAssembler
-from .model import MODEL_VERSION, CatenaryModel, build_catenary_model, cache_dir
+from .model import MODEL_VERSION, CatenaryModel, build_catenary_model, cache_dir, cached_arrays
 
 __all__ = ["ModalCatenary", "build_modal_catenary"]
 
@@ -326,21 +325,6 @@ def build_modal_catenary(catenary, *, cutoff_hz: float | tuple[float, float] | N
 
     key = hashlib.sha256(f"{MODEL_VERSION}:{MODAL_VERSION}:{config_hash(fe.config)}:{cutoff_hz!r}".encode()).hexdigest()[:20]
     path = cache_dir() / f"modal-{key}.npz"
-    fields = [f.name for f in dataclasses.fields(ModalCatenary) if f.name not in ("fe", "cutoff_hz")]
-    arrays = None
-    if use_cache and path.is_file():
-        try:
-            with np.load(path) as data:
-                arrays = {k: data[k] for k in fields}
-        except Exception:  # noqa: BLE001 - any unreadable cache file is rebuilt
-            arrays = None
-    if arrays is None:
-        arrays = _reduce(fe, cutoff_hz)
-        if use_cache:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-            np.savez(tmp, **arrays)
-            os.replace(tmp, path)
-    for value in arrays.values():
-        value.setflags(write=False)
+    fields = tuple(f.name for f in dataclasses.fields(ModalCatenary) if f.name not in ("fe", "cutoff_hz"))
+    arrays = cached_arrays(path, fields, lambda: _reduce(fe, cutoff_hz), use_cache=use_cache)
     return ModalCatenary(fe=fe, cutoff_hz=cutoff_hz, **arrays)

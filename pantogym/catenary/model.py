@@ -44,7 +44,7 @@ from .fe import BandedAssembler, beam_element, element_weight_load, hermite_shap
 GRAVITY_M_PER_S2 = 9.81
 MODEL_VERSION = "1"  # bump when the model equations change, to invalidate disk caches
 
-__all__ = ["CatenaryModel", "build_catenary_model", "cache_dir", "GRAVITY_M_PER_S2"]
+__all__ = ["CatenaryModel", "build_catenary_model", "cache_dir", "cached_arrays", "GRAVITY_M_PER_S2"]
 
 
 def cache_dir() -> Path:
@@ -366,6 +366,42 @@ def _build(config: CatenaryConfig) -> dict[str, np.ndarray]:
 _ARRAY_FIELDS = tuple(f.name for f in dataclasses.fields(CatenaryModel) if f.name != "config")
 
 
+_MEMORY: dict[tuple[str, int, int], dict[str, np.ndarray]] = {}
+
+
+def cached_arrays(path: Path, fields: tuple[str, ...], build, *, use_cache: bool = True) -> dict[str, np.ndarray]:
+    """Arrays from the disk cache file ``path``, or ``build()`` them and write the file.
+
+    A file that cannot be read whole (truncated, bad CRC, an array missing) is rebuilt, never
+    trusted. Within a process a file is read once (keyed by its path, size and modification time),
+    so environments that build a simulator per episode do not reread it. The arrays are read-only.
+    """
+    if use_cache and path.is_file():
+        stat = path.stat()
+        key = (str(path), stat.st_size, stat.st_mtime_ns)
+        if key in _MEMORY:
+            return _MEMORY[key]
+        try:
+            with np.load(path) as data:
+                arrays = {k: data[k] for k in fields}
+        except Exception:  # noqa: BLE001 - any unreadable cache file is rebuilt
+            arrays = None
+        if arrays is not None:
+            for value in arrays.values():
+                value.setflags(write=False)
+            _MEMORY[key] = arrays
+            return arrays
+    arrays = build()
+    if use_cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    for value in arrays.values():
+        value.setflags(write=False)
+    return arrays
+
+
 def _cache_key(config: CatenaryConfig) -> str:
     text = f"{MODEL_VERSION}:{config_hash(config)}"
     return hashlib.sha256(text.encode()).hexdigest()[:20]
@@ -379,22 +415,7 @@ def build_catenary_model(catenary: str | os.PathLike[str] | CatenaryConfig, *, u
     """
     config = load_catenary(catenary)
     path = cache_dir() / f"catenary-{_cache_key(config)}.npz"
-    arrays: dict[str, np.ndarray] | None = None
-    if use_cache and path.is_file():
-        try:
-            with np.load(path) as data:
-                arrays = {k: data[k] for k in _ARRAY_FIELDS}
-        except Exception:  # noqa: BLE001 - any unreadable cache file (truncated zip, bad CRC, missing array) is rebuilt
-            arrays = None
-    if arrays is None:
-        arrays = _build(config)
-        if use_cache:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-            np.savez(tmp, **arrays)
-            os.replace(tmp, path)
-    for value in arrays.values():
-        value.setflags(write=False)
+    arrays = cached_arrays(path, _ARRAY_FIELDS, lambda: _build(config), use_cache=use_cache)
     fields = dict(arrays)
     fields["contact_is_beam"] = bool(fields["contact_is_beam"])
     return CatenaryModel(config=config, **fields)

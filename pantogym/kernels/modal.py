@@ -47,15 +47,19 @@ STREAMING_FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
 
 
 @njit(cache=True, fastmath=STREAMING_FASTMATH)
-def _right_hand_side(
-    q1, q2, alpha, gamma, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, y_b, base_b, r_q
-):
-    """The state's part of the right-hand side, M q1 + C q2, with the modes eliminated from the
-    boundary rows: r_q (mode rows) and base_b = r_b - gamma M_bq D^-1 r_q (boundary rows).
+def _modes_pass(
+    advance, u, q1, q2, alpha, gamma, a0, a1, a2, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof,
+    mode_mass, y_b, base_b, r_q,
+):  # fmt: skip
+    """One pass over the modes, segment by segment (inner loops stream; boundary values stay in
+    registers).
 
-    Mode j's row: q1_j + (alpha + beta lambda_j) q2_j + m_j^T (q1_b + alpha q2_b); its column adds
-    m_j (q1_j + alpha q2_j) to the boundary rows. Segment by segment, so that the inner loops
-    stream over the modes and the boundary values stay in registers.
+    If ``advance``: first solve each mode's row, d_j u_j = r_q_j - gamma m_j^T u_b (the boundary
+    DOFs already at the new time), and move its state on (as common.newmark_advance). Then, for
+    the next step, the state's part of the right-hand side M q1 + C q2 with the modes eliminated
+    from the boundary rows: r_q (mode rows) and base_b = r_b - gamma M_bq D^-1 r_q. Mode j's row is
+    q1_j + (alpha + beta lambda_j) q2_j + m_j^T (q1_b + alpha q2_b); its column adds
+    m_j (q1_j + alpha q2_j) to the boundary rows.
     """
     n_b = base_b.shape[0]
     band_symmetric_matvec2(mass_band, q1[:n_b], damping_band, q2[:n_b], base_b)
@@ -63,14 +67,26 @@ def _right_hand_side(
         y_b[i] = q1[i] + alpha * q2[i]
     for k in range(segment_dof.shape[0]):
         d0, d1, d2, d3 = segment_dof[k, 0], segment_dof[k, 1], segment_dof[k, 2], segment_dof[k, 3]
+        u0, u1, u2, u3 = u[d0], u[d1], u[d2], u[d3]
         y0, y1, y2, y3 = y_b[d0], y_b[d1], y_b[d2], y_b[d3]
         w0 = w1 = w2 = w3 = 0.0
         for j in range(segment_start[k], segment_start[k + 1]):
             i = n_b + j
             m0, m1, m2, m3 = mode_mass[0, j], mode_mass[1, j], mode_mass[2, j], mode_mass[3, j]
-            s = q1[i] + mode_damping[j] * q2[i] + m0 * y0 + m1 * y1 + m2 * y2 + m3 * y3
+            inverse_d = mode_inverse_d[j]
+            # locals, not re-reads: after a store the arrays may alias, which would serialise the loop
+            q1_j = q1[i]
+            q2_j = q2[i]
+            if advance:
+                x = (r_q[j] - gamma * (m0 * u0 + m1 * u1 + m2 * u2 + m3 * u3)) * inverse_d
+                q1_j = 4.0 * a0 * x - a2 * q2_j - q1_j
+                q2_j = 2.0 * a1 * x - q2_j
+                q1[i] = q1_j
+                q2[i] = q2_j
+                u[i] = x
+            s = q1_j + mode_damping[j] * q2_j + m0 * y0 + m1 * y1 + m2 * y2 + m3 * y3
             r_q[j] = s
-            w = q1[i] + alpha * q2[i] - gamma * s * mode_inverse_d[j]
+            w = q1_j + alpha * q2_j - gamma * s * inverse_d
             w0 += m0 * w
             w1 += m1 * w
             w2 += m2 * w
@@ -79,24 +95,6 @@ def _right_hand_side(
         base_b[d1] += w1
         base_b[d2] += w2
         base_b[d3] += w3
-
-
-@njit(cache=True, fastmath=STREAMING_FASTMATH)
-def _advance_modes(u, q1, q2, r_q, gamma, a0, a1, a2, mode_inverse_d, segment_start, segment_dof, mode_mass, n_b):
-    """Solve the mode rows, d_j u_j = r_q_j - gamma m_j^T u_b (u_b already new), and move the modes'
-    state to the new time (as common.newmark_advance), segment by segment."""
-    for k in range(segment_dof.shape[0]):
-        u0, u1, u2, u3 = u[segment_dof[k, 0]], u[segment_dof[k, 1]], u[segment_dof[k, 2]], u[segment_dof[k, 3]]
-        for j in range(segment_start[k], segment_start[k + 1]):
-            i = n_b + j
-            x = (
-                r_q[j] - gamma * (mode_mass[0, j] * u0 + mode_mass[1, j] * u1 + mode_mass[2, j] * u2 + mode_mass[3, j] * u3)
-            ) * mode_inverse_d[j]
-            q1_old = q1[i]
-            q2_old = q2[i]
-            q1[i] = 4.0 * a0 * x - a2 * q2_old - q1_old
-            q2[i] = 2.0 * a1 * x - q2_old
-            u[i] = x
 
 
 @njit(cache=True)
@@ -212,22 +210,10 @@ def advance_modal(
     for p in range(n_p):
         head_compliance[p] = p_effective_inverse[head, head]
 
-    _right_hand_side(
-        q1,
-        q2,
-        alpha,
-        gamma,
-        boundary_mass_band,
-        boundary_damping_band,
-        mode_damping,
-        mode_inverse_d,
-        segment_start,
-        segment_dof,
-        mode_mass,
-        y_b,
-        base_b,
-        r_q,
-    )
+    _modes_pass(
+        False, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start,
+        segment_dof, mode_mass, y_b, base_b, r_q,
+    )  # fmt: skip
     for step in range(n_steps):
         k_step = int_state[0] + 1
         t = k_step * dt
@@ -365,23 +351,10 @@ def advance_modal(
                 for j in range(element_mode_count[e]):
                     r_q[start + j] += force[p] * g_q[p, j]
         newmark_advance(u, q1, q2, ubar, a0, a1, a2, 0, n_b)
-        _advance_modes(u, q1, q2, r_q, gamma, a0, a1, a2, mode_inverse_d, segment_start, segment_dof, mode_mass, n_b)
-        _right_hand_side(
-            q1,
-            q2,
-            alpha,
-            gamma,
-            boundary_mass_band,
-            boundary_damping_band,
-            mode_damping,
-            mode_inverse_d,
-            segment_start,
-            segment_dof,
-            mode_mass,
-            y_b,
-            base_b,
-            r_q,
-        )
+        _modes_pass(
+            True, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start,
+            segment_dof, mode_mass, y_b, base_b, r_q,
+        )  # fmt: skip
         slack[:] = trial
         finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
         for p in range(n_p):
