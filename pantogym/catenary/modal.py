@@ -105,7 +105,7 @@ class ModalCatenary:
 
         Returns ``starts`` (n_seg + 1,): segment k owns modes starts[k]:starts[k+1]; ``dofs``
         (n_seg, 4): the boundary DOFs its modes couple to; ``masses`` (4, n_q): each mode's coupling
-        mass to those DOFs. Unused slots point at DOF 0 with mass 0, so loops need no branch.
+        mass to those DOFs.
         """
         dofs_per_mode = self.mode_coupling_dof
         n_q, n_c = dofs_per_mode.shape
@@ -113,10 +113,13 @@ class ModalCatenary:
         if n_q:
             new_segment[1:] = np.any(dofs_per_mode[1:] != dofs_per_mode[:-1], axis=1)
         starts = np.append(np.flatnonzero(new_segment), n_q).astype(np.int64)
-        dofs = np.zeros((len(starts) - 1, 4), dtype=np.int64)
+        # Slots: (w, w) at the segment's two ends for a string, then (theta, theta) for a beam. A
+        # slot an end lacks (a fixed DOF) points at DOF 0 with mass 0; slots 2, 3 of a string are -1.
+        dofs = np.full((len(starts) - 1, 4), -1, dtype=np.int64)
         masses = np.zeros((4, n_q))
         valid = dofs_per_mode >= 0
-        dofs[:, :n_c] = np.where(valid[starts[:-1]], dofs_per_mode[starts[:-1]], 0)
+        first = dofs_per_mode[starts[:-1]]
+        dofs[:, :n_c] = np.where(valid[starts[:-1]], first, 0)
         masses[:n_c] = np.where(valid, self.mode_coupling_mass, 0.0).T
         return starts, dofs, masses
 

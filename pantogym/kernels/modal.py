@@ -67,34 +67,47 @@ def _modes_pass(
         y_b[i] = q1[i] + alpha * q2[i]
     for k in range(segment_dof.shape[0]):
         d0, d1, d2, d3 = segment_dof[k, 0], segment_dof[k, 1], segment_dof[k, 2], segment_dof[k, 3]
-        u0, u1, u2, u3 = u[d0], u[d1], u[d2], u[d3]
-        y0, y1, y2, y3 = y_b[d0], y_b[d1], y_b[d2], y_b[d3]
+        # a string's segment couples to two boundary DOFs, a beam's to four (slots 2, 3: rotations);
+        # the branch is the same for the whole inner loop, which LLVM compiles twice
+        four = d2 >= 0
+        u0, u1, y0, y1 = u[d0], u[d1], y_b[d0], y_b[d1]
+        u2 = u3 = y2 = y3 = 0.0
+        if four:
+            u2, u3, y2, y3 = u[d2], u[d3], y_b[d2], y_b[d3]
         w0 = w1 = w2 = w3 = 0.0
         for j in range(segment_start[k], segment_start[k + 1]):
             i = n_b + j
-            m0, m1, m2, m3 = mode_mass[0, j], mode_mass[1, j], mode_mass[2, j], mode_mass[3, j]
+            m0, m1 = mode_mass[0, j], mode_mass[1, j]
+            coupled_u = m0 * u0 + m1 * u1
+            coupled_y = m0 * y0 + m1 * y1
+            if four:
+                m2, m3 = mode_mass[2, j], mode_mass[3, j]
+                coupled_u += m2 * u2 + m3 * u3
+                coupled_y += m2 * y2 + m3 * y3
             inverse_d = mode_inverse_d[j]
             # locals, not re-reads: after a store the arrays may alias, which would serialise the loop
             q1_j = q1[i]
             q2_j = q2[i]
             if advance:
-                x = (r_q[j] - gamma * (m0 * u0 + m1 * u1 + m2 * u2 + m3 * u3)) * inverse_d
+                x = (r_q[j] - gamma * coupled_u) * inverse_d
                 q1_j = 4.0 * a0 * x - a2 * q2_j - q1_j
                 q2_j = 2.0 * a1 * x - q2_j
                 q1[i] = q1_j
                 q2[i] = q2_j
                 u[i] = x
-            s = q1_j + mode_damping[j] * q2_j + m0 * y0 + m1 * y1 + m2 * y2 + m3 * y3
+            s = q1_j + mode_damping[j] * q2_j + coupled_y
             r_q[j] = s
             w = q1_j + alpha * q2_j - gamma * s * inverse_d
             w0 += m0 * w
             w1 += m1 * w
-            w2 += m2 * w
-            w3 += m3 * w
+            if four:
+                w2 += mode_mass[2, j] * w
+                w3 += mode_mass[3, j] * w
         base_b[d0] += w0
         base_b[d1] += w1
-        base_b[d2] += w2
-        base_b[d3] += w3
+        if four:
+            base_b[d2] += w2
+            base_b[d3] += w3
 
 
 @njit(cache=True)
@@ -352,8 +365,8 @@ def advance_modal(
                     r_q[start + j] += force[p] * g_q[p, j]
         newmark_advance(u, q1, q2, ubar, a0, a1, a2, 0, n_b)
         _modes_pass(
-            True, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start,
-            segment_dof, mode_mass, y_b, base_b, r_q,
+            True, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d,
+            segment_start, segment_dof, mode_mass, y_b, base_b, r_q,
         )  # fmt: skip
         slack[:] = trial
         finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
