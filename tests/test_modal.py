@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,6 +12,7 @@ import scipy.linalg
 from pantogym import Simulator, build_catenary_model, simulate
 from pantogym.catenary.fe import banded_to_dense
 from pantogym.catenary.modal import build_modal_catenary
+from pantogym.config import Evaluation, Spans, load_catenary
 from pantogym.studies import CONVERGENCE_CASES, agreement_tolerance, convergence_study
 
 
@@ -86,3 +88,12 @@ def test_modal_state_expands_to_the_fe_dofs():
     x = float(sim.positions_m[0])
     dofs, values, _, _ = sim.catenary.contact_interpolation(x)
     assert abs(values @ u[dofs]) > 0.02
+
+
+def test_cached_basis_of_a_twenty_span_section_stays_under_100_mb():
+    config = load_catenary("benchmark-2015")  # the finer basis (200/100 Hz) and beams: the larger case
+    twenty = dataclasses.replace(config, spans=Spans(count=20, length_m=config.spans.length_m), evaluation=Evaluation(10, 11))
+    modal = build_modal_catenary(twenty)
+    arrays = [getattr(modal, f.name) for f in dataclasses.fields(modal) if isinstance(getattr(modal, f.name), np.ndarray)]
+    assert modal.n_boundary > 700  # twenty spans of boundary DOFs
+    assert sum(a.nbytes for a in arrays) < 100e6
