@@ -39,6 +39,45 @@ def factor_matches(factor_valid, factor_slack, trial):
 
 
 @njit(cache=True)
+def ensure_factor(int_state, factor_slack, trial, s_taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics):
+    """Make ``factor`` the factor for the slack set ``trial``; returns (positive definite, refactored).
+
+    ``int_state[1]`` is 1 while ``factor`` holds the factor of ``factor_slack``.
+    """
+    if factor_matches(int_state[1] == 1, factor_slack, trial):
+        return True, False
+    if not refactor_for_slack(s_taut, factor, trial, dropper_c, dropper_m, dropper_k, stiffness_factor):
+        int_state[1] = 0
+        return False, True
+    factor_slack[:] = trial
+    int_state[1] = 1
+    diagnostics[DIAG_REFACTORISATIONS] += 1
+    return True, True
+
+
+@njit(cache=True)
+def count_iterations(diagnostics, iterations, converged):
+    """Solver counters of one step."""
+    diagnostics[DIAG_SLACK_ITERATIONS] += iterations
+    diagnostics[DIAG_MAX_SLACK_ITERATIONS] = max(diagnostics[DIAG_MAX_SLACK_ITERATIONS], iterations)
+    if not converged:
+        diagnostics[DIAG_UNCONVERGED_STEPS] += 1
+
+
+@njit(cache=True)
+def record_step(step, force, z, u, support_dofs, contact_force_n, force_out, head_out, uplift_out):
+    """Outputs of one step: contact forces, head heights, contact-wire uplift at the supports."""
+    head = z.shape[1] - 1
+    for p in range(force.shape[0]):
+        contact_force_n[p] = force[p]
+        force_out[p, step] = force[p]
+        head_out[p, step] = z[p, head]
+    for s in range(support_dofs.shape[0]):
+        dof = support_dofs[s]
+        uplift_out[s, step] = u[dof] if dof >= 0 else 0.0
+
+
+@njit(cache=True)
 def refactor_for_slack(s_taut, factor, slack, dropper_c, dropper_m, dropper_k, stiffness_factor):
     """Factor S for a slack set: S_taut without the slack droppers' stiffness and damping."""
     factor[:, :] = s_taut

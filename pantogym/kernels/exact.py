@@ -27,20 +27,17 @@ from numba import njit
 
 from .banded import band_ldl_solve, band_ldl_solve_many, band_symmetric_matvec2
 from .common import (
-    DIAG_MAX_SLACK_ITERATIONS,
-    DIAG_REFACTORISATIONS,
-    DIAG_SLACK_ITERATIONS,
-    DIAG_UNCONVERGED_STEPS,
     MAX_SLACK_ITERATIONS,
     STATUS_NOT_FINITE,
     STATUS_NOT_POSITIVE_DEFINITE,
     STATUS_OK,
     add_slack_forces,
     check_droppers,
-    factor_matches,
+    count_iterations,
+    ensure_factor,
     newmark_advance,
     predict_pantographs,
-    refactor_for_slack,
+    record_step,
     solve_contact,
     update_pantographs,
 )
@@ -197,13 +194,12 @@ def advance_exact(
         iterations = 0
         while iterations < MAX_SLACK_ITERATIONS:
             iterations += 1
-            if not factor_matches(int_state[1] == 1, factor_slack, trial):
-                if not refactor_for_slack(s_taut, factor, trial, dropper_c, dropper_m, dropper_k, stiffness_factor):
-                    int_state[1] = 0
-                    return STATUS_NOT_POSITIVE_DEFINITE
-                factor_slack[:] = trial
-                int_state[1] = 1
-                diagnostics[DIAG_REFACTORISATIONS] += 1
+            positive, refactored = ensure_factor(
+                int_state, factor_slack, trial, s_taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics
+            )
+            if not positive:
+                return STATUS_NOT_POSITIVE_DEFINITE
+            if refactored:
                 column_element[:] = -1
             rr[:] = r
             add_slack_forces(rr, trial, dropper_c, dropper_m, dropper_k, dropper_t0, beta_r, q2)
@@ -252,21 +248,12 @@ def advance_exact(
             ):
                 converged = True
                 break
-        diagnostics[DIAG_SLACK_ITERATIONS] += iterations
-        diagnostics[DIAG_MAX_SLACK_ITERATIONS] = max(diagnostics[DIAG_MAX_SLACK_ITERATIONS], iterations)
-        if not converged:
-            diagnostics[DIAG_UNCONVERGED_STEPS] += 1
+        count_iterations(diagnostics, iterations, converged)
 
         newmark_advance(u, q1, q2, ubar, a0, a1, a2, 0, n)
         slack[:] = trial
         finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
-        for p in range(n_p):
-            contact_force_n[p] = force[p]
-            force_out[p, step] = force[p]
-            head_out[p, step] = z[p, head]
-        for s in range(support_dofs.shape[0]):
-            dof = support_dofs[s]
-            uplift_out[s, step] = u[dof] if dof >= 0 else 0.0
+        record_step(step, force, z, u, support_dofs, contact_force_n, force_out, head_out, uplift_out)
         int_state[0] = k_step
         if not finite:
             return STATUS_NOT_FINITE
