@@ -7,13 +7,17 @@ imported here):
 * :func:`load_catenary`, :func:`load_pantograph`: configs by name or path;
 * :func:`build_catenary_model`: the static state (dropper positions, lengths, tensions, contact-wire
   height, static elasticity) and FE matrices of a catenary;
-* :mod:`pantogym.metrics`: EN 50317/50318 statistics and EN 50367 checks.
+* :mod:`pantogym.metrics`: EN 50317/50318 statistics and EN 50367 checks;
+* Gymnasium ids ``pantogym/Pantograph-v0`` and ``pantogym/DualPantograph-v0``, registered here.
 """
 
 from .catenary import CatenaryModel, build_catenary_model
 from .config import CatenaryConfig, ConfigError, PantographConfig, load_catenary, load_pantograph
+from .envs import register_envs
 from .metrics import contact_statistics, en50367_checks
 from .simulator import DEFAULT_DT_S, SimulationError, SimulationResult, Simulator, simulate
+
+register_envs()
 
 __version__ = "0.1.0"
 

@@ -32,6 +32,8 @@ __all__ = [
     "PantographMass",
     "load_catenary",
     "load_pantograph",
+    "ActuatorConfig",
+    "load_actuator",
     "config_dir",
     "config_hash",
     "available_configs",
@@ -326,6 +328,27 @@ class PantographConfig:
 
 
 # ----------------------------------------------------------------------------------------------
+# Actuator
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ActuatorConfig:
+    """An actuator force on a pantograph mass: first-order lag, force and rate limits, transport delay."""
+
+    name: str = _f(None, doc="short name")
+    time_constant_s: float = _f(_positive, doc="first-order lag time constant in s")
+    force_limit_n: float = _f(_positive, doc="force limit (+/-) in N; the normalised command is scaled to it")
+    rate_limit_n_per_s: float = _f(_positive, doc="slew-rate limit in N/s")
+    delay_s: float = _f(_non_negative, default=0.0, doc="transport delay of the command in s")
+    description: str = _f(None, default="", doc="what this config describes and where it comes from")
+    source: str = _f(None, default="<code>", doc="file the config was loaded from")
+
+    def _validate(self) -> None:
+        pass
+
+
+# ----------------------------------------------------------------------------------------------
 # Loading
 # ----------------------------------------------------------------------------------------------
 
@@ -474,6 +497,11 @@ def load_catenary(name_or_path: str | os.PathLike[str] | CatenaryConfig) -> Cate
 def load_pantograph(name_or_path: str | os.PathLike[str] | PantographConfig) -> PantographConfig:
     """Load and validate a pantograph config given by name, path, or as an already loaded config."""
     return _load(PantographConfig, name_or_path, "pantograph")
+
+
+def load_actuator(name_or_path: str | os.PathLike[str] | ActuatorConfig) -> ActuatorConfig:
+    """Load and validate an actuator config given by name, path, or as an already loaded config."""
+    return _load(ActuatorConfig, name_or_path, "actuator")
 
 
 def config_hash(config: Any) -> str:

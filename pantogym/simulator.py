@@ -142,6 +142,10 @@ class Simulator:
         record: bool = True,
         allow_supercritical: bool = False,
     ) -> None:
+        self._init_args = dict(
+            catenary=catenary, pantograph=pantograph, speed_kmh=speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m,
+            start_m=start_m, dt_s=dt_s, model=model, cutoff_hz=cutoff_hz, record=record, allow_supercritical=allow_supercritical,
+        )  # fmt: skip
         if model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
         if dt_s is None:
@@ -198,7 +202,7 @@ class Simulator:
             height = float(cat.contact_wire_height_m(x)[0])
             self._z[p], self._force[p] = pan.static_state(height)
         self._slack = np.zeros(n_d, dtype=np.bool_)
-        self._int_state = np.zeros(2, dtype=np.int64)
+        self._int_state = np.zeros(3, dtype=np.int64)
         self._diagnostics = np.zeros(4, dtype=np.int64)
         pantograph_params = (pan.mass, pan.damping, self._p_effective_inverse, pan.static_force_n, pan.actuator_mass, self.start_x_m)
         contact_geometry = (cat.station_x_m, cat.contact_dofs, cat.contact_height_m, cat.contact_slope, cat.contact_is_beam)
@@ -258,11 +262,27 @@ class Simulator:
         # Record buffers grow by doubling (a slow run over a long section would otherwise
         # allocate its whole history up front); without recording they are scratch space.
         self._records = self._allocate_records(min(self.n_steps_total, 1 << 14) if self.record else 1)
+        self._last_call_force = np.zeros((n_p, 0))
 
     def _allocate_records(self, n_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Buffers for (contact force, support uplift, head displacement) of ``n_steps`` steps."""
         n_p, n_s = self.n_pantographs, len(self.catenary.support_x_m)
         return np.zeros((n_p, n_steps)), np.zeros((n_s, n_steps)), np.zeros((n_p, n_steps))
+
+    # -- pickling: rebuild from the arguments, then restore the evolving arrays --------------
+    def __getstate__(self) -> dict:
+        evolving = [a for a in (*self._kernel_state, *self._kernel_params) if isinstance(a, np.ndarray) and a.flags.writeable]
+        return {"init_args": self._init_args, "evolving": evolving, "records": self._records, "diagnostics": self._diagnostics}
+
+    def __setstate__(self, state: dict) -> None:
+        # Rebuilding shares the read-only cached model arrays, so the kernel runs the same compiled
+        # specialisation as the original and a copy continues bit for bit.
+        self.__init__(**state["init_args"])
+        evolving = [a for a in (*self._kernel_state, *self._kernel_params) if isinstance(a, np.ndarray) and a.flags.writeable]
+        for target, value in zip(evolving, state["evolving"], strict=True):
+            target[...] = value
+        self._records = state["records"]
+        self._diagnostics[:] = state["diagnostics"]
 
     # -- state -----------------------------------------------------------------------------
     @property
@@ -282,6 +302,11 @@ class Simulator:
     @property
     def steps_left(self) -> int:
         return self.n_steps_total - self.step_index
+
+    @property
+    def last_call_contact_force_n(self) -> np.ndarray:
+        """Contact force (N) of each pantograph at every physics step of the last :meth:`step` call (copy)."""
+        return self._last_call_force.copy()
 
     @property
     def contact_force_n(self) -> np.ndarray:
@@ -321,20 +346,25 @@ class Simulator:
         }
 
     # -- stepping --------------------------------------------------------------------------
-    def _actuator_array(self, actuator_force_n: float | np.ndarray | None) -> np.ndarray:
+    def _actuator_array(self, actuator_force_n: float | np.ndarray | None, n_steps: int) -> np.ndarray:
+        """Actuator forces as (n_steps, n_pantographs), from a number, (n_p,) or (n_steps, n_p)."""
         if actuator_force_n is None:
-            return np.zeros(self.n_pantographs)
+            return np.zeros((n_steps, self.n_pantographs))
         forces = np.asarray(actuator_force_n, dtype=float)
-        if forces.ndim == 0:
-            forces = np.full(self.n_pantographs, float(forces))
-        if forces.shape != (self.n_pantographs,):
-            raise ValueError(f"actuator_force_n must be a number or have shape ({self.n_pantographs},), got shape {forces.shape}")
+        shapes = ((), (self.n_pantographs,), (n_steps, self.n_pantographs))
+        if forces.shape not in shapes:
+            raise ValueError(
+                f"actuator_force_n must be a number or have shape ({self.n_pantographs},) or ({n_steps}, {self.n_pantographs}), "
+                f"got shape {forces.shape}"
+            )
         if not np.all(np.isfinite(forces)):
             raise ValueError(f"actuator_force_n must be finite, got {forces.tolist()}")
-        return forces
+        return np.ascontiguousarray(np.broadcast_to(forces, (n_steps, self.n_pantographs)))
 
     def step(self, actuator_force_n: float | np.ndarray | None = None, n_steps: int = 1) -> np.ndarray:
-        """Advance ``n_steps`` physics steps with the actuator force (N, per pantograph) held.
+        """Advance ``n_steps`` physics steps with the actuator forces in N: one value for every
+        pantograph and step, one per pantograph (held), or one per step and pantograph
+        (``(n_steps, n_pantographs)``).
 
         Returns the contact force of each pantograph at the last step in N.
         """
@@ -344,7 +374,7 @@ class Simulator:
             raise SimulationError(
                 f"cannot advance {n_steps} steps: only {self.steps_left} are left before the leading pantograph leaves the section"
             )
-        forces = self._actuator_array(actuator_force_n)
+        forces = self._actuator_array(actuator_force_n, n_steps)
         start = self.step_index if self.record else 0
         capacity = self._records[0].shape[1]
         if start + n_steps > capacity:
@@ -354,6 +384,7 @@ class Simulator:
             self._records = grown
         out = tuple(a[:, start : start + n_steps] for a in self._records)
         status = self._kernel(n_steps, forces, *self._kernel_state, *self._kernel_params, *out, self._diagnostics)
+        self._last_call_force = out[0]
         if status != STATUS_OK:
             what = "a non-finite state" if status == STATUS_NOT_FINITE else "a system that is not positive definite"
             raise SimulationError(f"the simulation reached {what} at t = {self.time_s:.4f} s (step {self.step_index})")

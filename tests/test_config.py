@@ -391,8 +391,10 @@ def test_step_refuses_a_wrong_shape() -> None:
     with pytest.raises(ValueError, match=r"shape.*\(1,\).*\(2,\)"):
         sim.step(np.zeros(2))
     with pytest.raises(ValueError, match="shape"):
-        sim.step(np.zeros((1, 1)))
+        sim.step(np.zeros((2, 1)), n_steps=1)  # per-step forces must have one row per step
     assert sim.step_index == 0
+    sim.step(np.zeros((3, 1)), n_steps=3)  # one row per step and pantograph is accepted
+    assert sim.step_index == 3
 
 
 @pytest.mark.parametrize("speed", [0.0, -250.0, float("nan"), float("inf")])

@@ -138,7 +138,8 @@ def advance_exact(
     head_out,
     diagnostics,
 ):
-    """Advance ``n_steps`` physics steps with the actuator forces held; returns a STATUS_* code.
+    """Advance ``n_steps`` physics steps; ``actuator_force_n`` (n_steps, n_p) is the force of each
+    pantograph's actuator at each step (N). Returns a STATUS_* code.
 
     ``int_state[0]`` is the step counter (time = counter * dt), ``int_state[1]`` is 1 while
     ``factor`` holds the LDL^T factor for ``factor_slack``. Outputs are written to column ``i`` of
@@ -180,7 +181,7 @@ def advance_exact(
         # The slack-independent right-hand side.
         band_symmetric_matvec2(mass_band, q1, damping_band, q2, r)
         predict_pantographs(
-            z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n, a0, a1, a2, z0
+            z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n[step], a0, a1, a2, z0
         )
         for p in range(n_p):
             e, nv = contact_shape(start_x[p] + speed * t, station_x, contact_dofs, is_beam, cdofs[p], cvals[p])

@@ -38,9 +38,9 @@ from .common import (
 )
 from .exact import contact_shape, static_height_at
 
-# Reassociation and contraction only (no 'nnan'/'ninf', so NaN checks still work): lets LLVM
-# vectorise the streaming loops over the modes, whose sums it may then add in another order.
-STREAMING_FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
+# Fused multiply-adds in the loop over the modes (about 8 % of a step's time). Not 'reassoc': the
+# order of the sums would then depend on vectorisation. Not 'nnan'/'ninf': NaN checks must work.
+STREAMING_FASTMATH = {"contract"}
 
 
 @njit(cache=True, fastmath=STREAMING_FASTMATH)
@@ -172,9 +172,11 @@ def advance_modal(
     head_out,
     diagnostics,
 ):
-    """Advance ``n_steps`` physics steps with the actuator forces held; returns a STATUS_* code.
+    """Advance ``n_steps`` physics steps; ``actuator_force_n`` (n_steps, n_p) is the force of each
+    pantograph's actuator at each step (N). Returns a STATUS_* code.
 
-    As :func:`pantogym.kernels.exact.advance_exact`; ``columns`` (n_p, 4, n_b) cache Sigma^-1 at the
+    As :func:`pantogym.kernels.exact.advance_exact`, and ``int_state[2]`` is 1 while ``work`` holds
+    the right-hand side of the current state (set after the first call); ``columns`` (n_p, 4, n_b) cache Sigma^-1 at the
     boundary DOFs of each pantograph's segment, ``response_b`` (n_p, n_b) the response to a
     unit contact force on the boundary DOFs.
     """
@@ -220,15 +222,17 @@ def advance_modal(
     for p in range(n_p):
         head_compliance[p] = p_effective_inverse[head, head]
 
-    _modes_pass(
-        False, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start,
-        segment_dof, mode_mass, y_b, base_b, r_q,
-    )  # fmt: skip
+    if int_state[2] == 0:  # the state's right-hand side, kept from step to step in ``work``
+        _modes_pass(
+            False, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d,
+            segment_start, segment_dof, mode_mass, y_b, base_b, r_q,
+        )  # fmt: skip
+        int_state[2] = 1
     for step in range(n_steps):
         k_step = int_state[0] + 1
         t = k_step * dt
         predict_pantographs(
-            z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n, a0, a1, a2, z0
+            z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n[step], a0, a1, a2, z0
         )
         # Contact points: the element, its reduced shape g and the residual flexibility there.
         for p in range(n_p):

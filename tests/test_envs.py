@@ -1,0 +1,163 @@
+"""The Gymnasium environments: API contract, determinism, errors, and the statistics they report."""
+
+from __future__ import annotations
+
+import pickle
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import pantogym
+from pantogym import ConfigError, simulate
+from pantogym.envs import ENV_IDS, register_envs
+
+
+def _episode(env, actions, seed):
+    obs, _ = env.reset(seed=seed)
+    observations, rewards = [obs], []
+    for action in actions:
+        obs, reward, terminated, truncated, _ = env.step(action)
+        observations.append(obs)
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    return np.array(observations), np.array(rewards)
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_gymnasium_env_checker_passes(env_id):
+    env = gym.make(env_id)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=True)
+    # The only warnings: the observation Box is unbounded on purpose (scaled physical quantities
+    # have no hard bounds; clipping them would hide what the pantograph does).
+    unexplained = [str(w.message) for w in caught if "infinity" not in str(w.message)]
+    assert not unexplained, unexplained
+
+
+def test_registration_is_safe_twice_and_reachable_without_importing_pantogym():
+    register_envs()
+    register_envs()
+    assert "pantogym/Pantograph-v0" in gym.registry
+    code = (
+        "import sys, gymnasium as gym\n"
+        "env = gym.make('pantogym:pantogym/Pantograph-v0')\n"
+        "obs, _ = env.reset(seed=1)\n"
+        "assert obs.shape == (9,) and obs.dtype.name == 'float32'\n"
+        "print('ok')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().endswith("ok")
+
+
+def test_same_seed_and_actions_give_bit_identical_episodes():
+    env = gym.make("pantogym/Pantograph-v0")
+    actions = np.random.default_rng(3).uniform(-1, 1, (300, 1)).astype(np.float32)
+    obs_a, rew_a = _episode(env, actions, seed=7)
+    obs_b, rew_b = _episode(env, actions, seed=7)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    np.testing.assert_array_equal(rew_a, rew_b)
+    obs_c, _ = _episode(env, actions, seed=8)
+    assert not np.array_equal(obs_a, obs_c)  # the seed drives the sensor noise
+
+
+def test_bad_actions_are_refused_or_clipped():
+    env = gym.make("pantogym/Pantograph-v0").unwrapped
+    env.reset(seed=0)
+    for bad in ([np.nan], [np.inf]):
+        with pytest.raises(ValueError, match="finite"):
+            env.step(np.array(bad, dtype=np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(2, dtype=np.float32))
+    # an action beyond the limit acts as the limit
+    big = gym.make("pantogym/Pantograph-v0", sensor_noise_n=0.0).unwrapped
+    one = gym.make("pantogym/Pantograph-v0", sensor_noise_n=0.0).unwrapped
+    big.reset(seed=0)
+    one.reset(seed=0)
+    for _ in range(20):
+        obs_big, *_ = big.step(np.array([5.0], dtype=np.float32))
+        obs_one, *_ = one.step(np.array([1.0], dtype=np.float32))
+    np.testing.assert_array_equal(obs_big, obs_one)
+    assert obs_one[5] > 0.5  # the actuator force rose towards its limit
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"control_period_s": 0.0033}, ValueError, "whole multiple"),
+        ({"control_period_s": -1.0}, ValueError, "control_period_s"),
+        ({"catenary": "no-such-line"}, ConfigError, "unknown catenary"),
+        ({"speed_kmh": 470.0}, ValueError, "wave speed"),
+        ({"controlled": "leading"}, ValueError, "controlled"),
+        ({"sensor_noise_n": -1.0}, ValueError, "sensor_noise_n"),
+        ({"model": "fast"}, ValueError, "model"),
+        ({"actuator": "no-such-actuator"}, ConfigError, "unknown actuator"),
+    ],
+)
+def test_bad_keyword_arguments_give_clear_errors(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        gym.make("pantogym/Pantograph-v0", **kwargs)
+
+
+def test_pickled_env_continues_identically():
+    env = gym.make("pantogym/Pantograph-v0").unwrapped
+    env.reset(seed=4)
+    for _ in range(10):
+        env.step(np.array([0.3], dtype=np.float32))
+    copy = pickle.loads(pickle.dumps(env))
+    for _ in range(10):
+        a = env.step(np.array([-0.2], dtype=np.float32))
+        b = copy.step(np.array([-0.2], dtype=np.float32))
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1] == b[1]
+
+
+def test_passive_episode_reports_the_statistics_pantogym_simulate_computes():
+    env = gym.make("pantogym/Pantograph-v0", catenary="en50318-2002", pantograph="en50318-2002", speed_kmh=300.0).unwrapped
+    env.reset(seed=0)
+    zero = np.zeros(1, dtype=np.float32)
+    steps, rewards = 0, []
+    while True:
+        _, reward, terminated, truncated, info = env.step(zero)
+        steps += 1
+        rewards.append(reward)
+        assert {"reward_force", "reward_loss", "reward_effort"} <= set(info)
+        assert abs(info["reward_force"] + info["reward_loss"] + info["reward_effort"] - reward) < 1e-12
+        if terminated or truncated:
+            break
+    assert truncated and not terminated
+    stats = info["statistics"][0]
+    reference = simulate("en50318-2002", "en50318-2002", 300.0).statistics()[0]
+    for key, value in reference.items():
+        assert stats[key] == pytest.approx(value, rel=1e-6, abs=1e-9), key
+    assert stats["rms_actuator_n"] == 0.0
+    physics_steps = int(600.0 / (300.0 / 3.6) / 0.001 - 1e-9)  # 1 ms modal steps before the section's end
+    assert steps == physics_steps // 5
+    assert max(rewards) <= 0.0
+
+
+def test_dual_pantograph_env_controls_both_or_only_the_trailing_one():
+    both = gym.make("pantogym/DualPantograph-v0")
+    trailing = gym.make("pantogym/DualPantograph-v0", controlled="trailing")
+    assert both.action_space.shape == (2,)
+    assert trailing.action_space.shape == (1,)
+    obs, _ = trailing.reset(seed=0)
+    assert obs.shape == (9,)
+    obs, *_ = trailing.step(np.array([1.0], dtype=np.float32))
+    assert trailing.unwrapped.actuator.force_n[0] == 0.0  # the leading one is passive
+    assert trailing.unwrapped.actuator.force_n[1] > 0.0
+
+
+def test_import_pantogym_does_not_import_heavy_optional_packages():
+    code = "import sys, pantogym\nprint(sorted(m for m in ('control', 'torch', 'stable_baselines3', 'matplotlib') if m in sys.modules))"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
+    assert pantogym.__version__
