@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .arguments import positive_number
 from .catenary.modal import ModalCatenary, build_modal_catenary
 from .catenary.model import CatenaryModel, build_catenary_model
 from .config import CatenaryConfig, PantographConfig
@@ -99,14 +100,6 @@ class SimulationResult:
         ]
 
 
-def _check_positive_finite(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a number, got {value!r}")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return float(value)
-
-
 class Simulator:
     """Pantograph-catenary simulator that can be stepped, on the modal or the exact catenary model.
 
@@ -150,12 +143,12 @@ class Simulator:
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
         if dt_s is None:
             dt_s = DEFAULT_DT_S[model]
-        speed_kmh = _check_positive_finite("speed_kmh", speed_kmh)
-        dt_s = _check_positive_finite("dt_s", dt_s)
+        speed_kmh = positive_number("speed_kmh", speed_kmh)
+        dt_s = positive_number("dt_s", dt_s)
         if isinstance(n_pantographs, bool) or not isinstance(n_pantographs, (int, np.integer)) or n_pantographs < 1:
             raise ValueError(f"n_pantographs must be an integer >= 1, got {n_pantographs!r}")
         if n_pantographs > 1:
-            spacing_m = _check_positive_finite("spacing_m", spacing_m)
+            spacing_m = positive_number("spacing_m", spacing_m)
         self.model = model
         self.catenary: CatenaryModel = build_catenary_model(catenary)
         self.modal: ModalCatenary | None = build_modal_catenary(self.catenary, cutoff_hz=cutoff_hz) if model == "modal" else None

@@ -12,6 +12,7 @@ import scipy.signal
 from gymnasium import spaces
 
 from ..actuator import Actuator
+from ..arguments import non_negative_number, positive_number
 from ..config import ActuatorConfig, CatenaryConfig, PantographConfig
 from ..kernels.signals import filter_contact_forces
 from ..metrics import MEASUREMENT_BAND_HZ
@@ -32,18 +33,6 @@ OBSERVATION_PER_PANTOGRAPH = (
     ("cos(2 pi position in span)", "1", 1.0),
 )
 FAILURE_HEIGHT_M = 0.5
-
-
-def _positive(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return float(value)
-
-
-def _non_negative(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value) or value < 0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return float(value)
 
 
 class PantographEnv(gym.Env):
@@ -137,17 +126,17 @@ class PantographEnv(gym.Env):
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
         if controlled not in ("all", "trailing"):
             raise ValueError(f"controlled must be 'all' or 'trailing', got {controlled!r}")
-        control_period_s = _positive("control_period_s", control_period_s)
+        control_period_s = positive_number("control_period_s", control_period_s)
         dt = DEFAULT_DT_S[model]
         substeps = control_period_s / dt
         if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
             raise ValueError(f"control_period_s must be a whole multiple of the {model} model's time step {dt} s, got {control_period_s}")
         self.substeps = int(round(substeps))
         self.control_period_s = control_period_s
-        self.sensor_noise_n = _non_negative("sensor_noise_n", sensor_noise_n)
-        self.sensor_bandwidth_hz = _positive("sensor_bandwidth_hz", sensor_bandwidth_hz)
-        self.loss_weight = _non_negative("loss_weight", loss_weight)
-        self.effort_weight = _non_negative("effort_weight", effort_weight)
+        self.sensor_noise_n = non_negative_number("sensor_noise_n", sensor_noise_n)
+        self.sensor_bandwidth_hz = positive_number("sensor_bandwidth_hz", sensor_bandwidth_hz)
+        self.loss_weight = non_negative_number("loss_weight", loss_weight)
+        self.effort_weight = non_negative_number("effort_weight", effort_weight)
         self.filtered_reward = bool(filtered_reward)
         self._simulator_args = dict(
             catenary=catenary, pantograph=pantograph, speed_kmh=speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m, model=model
@@ -157,7 +146,7 @@ class PantographEnv(gym.Env):
         self.controlled = np.arange(self.n_pantographs) if controlled == "all" else np.array([self.n_pantographs - 1])
         pan = self._sim.pantograph
         self.force_reference_n = (
-            float(pan.static_force_n.sum()) if force_reference_n is None else _positive("force_reference_n", force_reference_n)
+            float(pan.static_force_n.sum()) if force_reference_n is None else positive_number("force_reference_n", force_reference_n)
         )
         self.actuator = Actuator(actuator, self.n_pantographs, dt, control_period_s)
         self._actuated = pan.actuator_mass

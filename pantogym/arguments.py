@@ -1,0 +1,34 @@
+"""Checks of numeric arguments given in code (configs have their own rules in :mod:`pantogym.config`)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["positive_number", "non_negative_number"]
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def positive_number(name: str, value: Any) -> float:
+    """``value`` as a float if it is a finite number > 0; else a TypeError or ValueError naming ``name``."""
+    number = _number(name, value)
+    if number <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return number
+
+
+def non_negative_number(name: str, value: Any) -> float:
+    """``value`` as a float if it is a finite number >= 0; else a TypeError or ValueError naming ``name``."""
+    number = _number(name, value)
+    if number < 0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return number
