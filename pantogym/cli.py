@@ -175,6 +175,8 @@ def _cmd_agreement(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.env:
+        return _bench_envs(args)
     from .simulator import DEFAULT_DT_S
     from .studies import bench_model
 
@@ -207,6 +209,25 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     print(_table(headers, table))
     print(f"\nmodal / exact real-time factor (medians, each at its default time step): {ratio:.1f}")
     print(f"{args.repeats} timed passes each after a warm-up call; one core; every dropper checked; no history recorded.")
+    return 0
+
+
+def _bench_envs(args: argparse.Namespace) -> int:
+    from .studies import bench_env
+
+    cases = [("pantogym/Pantograph-v0", {}), ("pantogym/Pantograph-v0", {"catenary": "en50318-2002", "pantograph": "en50318-2002",
+             "speed_kmh": 300.0}), ("pantogym/DualPantograph-v0", {})]  # fmt: skip
+    rows = [bench_env(env_id, episodes=args.repeats, **kwargs) for env_id, kwargs in cases]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    table = []
+    for r in rows:
+        rate = r["steps_per_s"]
+        label = r["env_id"] + "".join(f" {k}={v}" for k, v in r["kwargs"].items())
+        table.append([label, str(r["steps_per_episode"]), f"{rate['min']:.0f} / {rate['median']:.0f} / {rate['max']:.0f}"])
+    print(_table(["env", "steps per episode", "env steps/s min / median / max"], table))
+    print(f"\n{args.repeats} episodes each after a warm-up episode; random actions; one process.")
     return 0
 
 
@@ -265,6 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=7.0e-4,
         help="also time the exact model at this coarser step (default 7e-4 s: the largest within 2 %% of a fine run)",
     )
+    p.add_argument("--env", action="store_true", help="time the Gymnasium environments instead (env steps per second)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_bench)
     return parser

@@ -14,7 +14,15 @@ from .config import load_catenary
 from .metrics import STATISTIC_KEYS
 from .simulator import DEFAULT_DT_S, Simulator, simulate
 
-__all__ = ["CONVERGENCE_CASES", "convergence_study", "agreement_study", "agreement_tolerance", "BenchRow", "bench_model"]
+__all__ = [
+    "CONVERGENCE_CASES",
+    "convergence_study",
+    "agreement_study",
+    "agreement_tolerance",
+    "BenchRow",
+    "bench_model",
+    "bench_env",
+]
 
 # (catenary, pantograph, speed in km/h): the validation cases and the modern benchmark.
 CONVERGENCE_CASES = (
@@ -180,3 +188,39 @@ def bench_model(
         first_call_s=first_call,
         wall_s=walls,
     )
+
+
+def bench_env(env_id: str = "pantogym/Pantograph-v0", *, episodes: int = 3, **kwargs) -> dict:
+    """Env steps per second over whole episodes with uniform random actions (drawn beforehand).
+
+    One warm-up episode first (numba load or compile). Returns min/median/max over ``episodes``.
+    """
+    import gymnasium as gym
+    import numpy as np
+
+    env = gym.make(env_id, **kwargs)
+    rng = np.random.default_rng(0)
+
+    def episode(seed: int) -> tuple[int, float]:
+        env.reset(seed=seed)
+        actions = rng.uniform(-1.0, 1.0, (100_000, *env.action_space.shape)).astype(np.float32)
+        t0 = time.perf_counter()
+        for n, action in enumerate(actions, start=1):
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                return n, time.perf_counter() - t0
+        raise RuntimeError("episode longer than 100 000 steps")
+
+    episode(0)
+    rates = []
+    for k in range(episodes):
+        n, wall = episode(k + 1)
+        rates.append(n / wall)
+    env.close()
+    return {
+        "env_id": env_id,
+        "kwargs": kwargs,
+        "episodes": episodes,
+        "steps_per_episode": n,
+        "steps_per_s": {"min": min(rates), "median": pystats.median(rates), "max": max(rates)},
+    }
