@@ -345,7 +345,7 @@ class ActuatorConfig:
     source: str = _f(None, default="<code>", doc="file the config was loaded from")
 
     def _validate(self) -> None:
-        pass
+        """No rule across fields: each field's own rule is checked on loading."""
 
 
 # ----------------------------------------------------------------------------------------------

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -118,6 +119,10 @@ class Simulator:
             value, or (contact wire, messenger); default: the catenary config's ``mesh.modal_cutoff_hz``.
         record: keep the time histories (needed for :meth:`result`); False keeps none.
         allow_supercritical: explicit opt-in for speeds at or above the wave speed.
+        height_irregularity: optional function of the position x (m, an array) giving a change of the
+            contact wire's static height (m) that the pantograph meets, e.g. installation errors and
+            wear [A: it changes the contact geometry only, not the wire's dynamics or its static
+            forces].
     """
 
     def __init__(
@@ -134,10 +139,12 @@ class Simulator:
         cutoff_hz: float | tuple[float, float] | None = None,
         record: bool = True,
         allow_supercritical: bool = False,
+        height_irregularity: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> None:
         self._init_args = dict(
             catenary=catenary, pantograph=pantograph, speed_kmh=speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m,
             start_m=start_m, dt_s=dt_s, model=model, cutoff_hz=cutoff_hz, record=record, allow_supercritical=allow_supercritical,
+            height_irregularity=height_irregularity,
         )  # fmt: skip
         if model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
@@ -172,9 +179,22 @@ class Simulator:
         distance = length - self.start_x_m[0]
         self.n_steps_total = int(math.floor(distance / (self.speed_m_per_s * dt_s) * (1 - 1e-12)))
         self.record = record
+        self._contact_height_m, self._contact_slope = self._static_contact_geometry(height_irregularity)
         self._setup_arrays()
 
     # -- set-up ----------------------------------------------------------------------------
+    def _static_contact_geometry(self, height_irregularity) -> tuple[np.ndarray, np.ndarray]:
+        """Static contact-wire height and slope at the FE stations, with an irregularity if given."""
+        cat = self.catenary
+        if height_irregularity is None:
+            return cat.contact_height_m, cat.contact_slope
+        x = cat.station_x_m
+        offset = np.asarray(height_irregularity(x), dtype=float)
+        if offset.shape != x.shape or not np.all(np.isfinite(offset)):
+            raise ValueError(f"height_irregularity must return finite heights (m) of the shape of its input {x.shape}, got {offset.shape}")
+        slope = cat.contact_slope + np.gradient(offset, x) if cat.contact_is_beam else cat.contact_slope
+        return cat.contact_height_m + offset, slope
+
     def _setup_arrays(self) -> None:
         cat, pan = self.catenary, self.pantograph
         length = cat.config.section_length_m
@@ -192,13 +212,13 @@ class Simulator:
         self._force = np.zeros(n_p)
         for p in range(n_p):
             x = float(np.clip(self.start_x_m[p], 0.0, length))
-            height = float(cat.contact_wire_height_m(x)[0])
+            height = float(np.interp(x, cat.station_x_m, self._contact_height_m))
             self._z[p], self._force[p] = pan.static_state(height)
         self._slack = np.zeros(n_d, dtype=np.bool_)
         self._int_state = np.zeros(3, dtype=np.int64)
         self._diagnostics = np.zeros(4, dtype=np.int64)
         pantograph_params = (pan.mass, pan.damping, self._p_effective_inverse, pan.static_force_n, pan.actuator_mass, self.start_x_m)
-        contact_geometry = (cat.station_x_m, cat.contact_dofs, cat.contact_height_m, cat.contact_slope, cat.contact_is_beam)
+        contact_geometry = (cat.station_x_m, cat.contact_dofs, self._contact_height_m, self._contact_slope, cat.contact_is_beam)
         droppers = (cat.dropper_stiffness_n_per_m, cat.dropper_tension_n)
         if self.modal is None:
             n = cat.n_dofs
@@ -434,6 +454,7 @@ def simulate(
     cutoff_hz: float | tuple[float, float] | None = None,
     actuator_force_n: float | np.ndarray | None = None,
     allow_supercritical: bool = False,
+    height_irregularity: Callable[[np.ndarray], np.ndarray] | None = None,
     progress: bool | None = None,
 ) -> SimulationResult:
     """Run the simulator over the whole section and return the records.
@@ -453,5 +474,6 @@ def simulate(
         model=model,
         cutoff_hz=cutoff_hz,
         allow_supercritical=allow_supercritical,
+        height_irregularity=height_irregularity,
     )
     return sim.run(actuator_force_n, progress=progress)

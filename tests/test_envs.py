@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 
 import pantogym
 from pantogym import ConfigError, simulate
-from pantogym.envs import ENV_IDS, register_envs
+from pantogym.envs import ENV_IDS, RANDOMIZATION_RANGES, register_envs
 
 
 def _episode(env, actions, seed):
@@ -161,3 +161,32 @@ def test_import_pantogym_does_not_import_heavy_optional_packages():
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
     assert pantogym.__version__
+
+
+def test_randomized_env_draws_its_plant_from_the_seed_within_the_documented_ranges():
+    env = gym.make("pantogym/PantographRandomized-v0")
+    plants = [env.reset(seed=s)[1]["plant"] for s in range(6)]
+    assert env.reset(seed=2)[1]["plant"] == plants[2]  # the seed alone fixes the plant
+    assert len({p["speed_kmh"] for p in plants}) == 6
+    low, high = RANDOMIZATION_RANGES["speed_kmh"]
+    for plant in plants:
+        assert low <= plant["speed_kmh"] <= high
+        assert 0.0 <= plant["irregularity_amplitude_m"] <= RANDOMIZATION_RANGES["irregularity_amplitude_m"][1]
+        assert 0.0 <= plant["sensor_noise_n"] <= RANDOMIZATION_RANGES["sensor_noise_n"][1]
+    actions = np.random.default_rng(5).uniform(-1, 1, (200, 1)).astype(np.float32)
+    obs_a, rew_a = _episode(env, actions, seed=11)
+    obs_b, rew_b = _episode(env, actions, seed=11)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    np.testing.assert_array_equal(rew_a, rew_b)
+    with pytest.raises(ValueError, match="speed_kmh is drawn"):
+        gym.make("pantogym/PantographRandomized-v0", speed_kmh=300.0)
+
+
+def test_height_irregularity_changes_the_contact_force():
+    smooth = simulate("en50318-2002", "en50318-2002", 250.0).statistics()[0]
+    rough = simulate(
+        "en50318-2002", "en50318-2002", 250.0, height_irregularity=lambda x: 0.005 * np.sin(2 * np.pi * x / 13.0)
+    ).statistics()[0]
+    assert rough["sigma"] > smooth["sigma"] + 1.0
+    with pytest.raises(ValueError, match="height_irregularity"):
+        simulate("en50318-2002", "en50318-2002", 250.0, height_irregularity=lambda x: np.full(3, np.nan))

@@ -9,20 +9,20 @@ from __future__ import annotations
 import gymnasium as gym
 
 from .pantograph_env import OBSERVATION_PER_PANTOGRAPH, PantographEnv
+from .randomized_env import RANDOMIZATION_RANGES, RandomizedPantographEnv
 
-__all__ = ["PantographEnv", "OBSERVATION_PER_PANTOGRAPH", "register_envs", "ENV_IDS"]
+__all__ = ["PantographEnv", "RandomizedPantographEnv", "OBSERVATION_PER_PANTOGRAPH", "RANDOMIZATION_RANGES", "register_envs", "ENV_IDS"]
 
-_ENTRY_POINT = "pantogym.envs.pantograph_env:PantographEnv"
-
-# id -> default keyword arguments
-ENV_IDS: dict[str, dict] = {
-    "pantogym/Pantograph-v0": {},
-    "pantogym/DualPantograph-v0": {"n_pantographs": 2, "spacing_m": 200.0},
+# id -> (entry point, default keyword arguments)
+ENV_IDS: dict[str, tuple[str, dict]] = {
+    "pantogym/Pantograph-v0": ("pantogym.envs.pantograph_env:PantographEnv", {}),
+    "pantogym/PantographRandomized-v0": ("pantogym.envs.randomized_env:RandomizedPantographEnv", {}),
+    "pantogym/DualPantograph-v0": ("pantogym.envs.pantograph_env:PantographEnv", {"n_pantographs": 2, "spacing_m": 200.0}),
 }
 
 
 def register_envs() -> None:
     """Register every pantogym id that is not registered yet."""
-    for env_id, kwargs in ENV_IDS.items():
+    for env_id, (entry_point, kwargs) in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=_ENTRY_POINT, kwargs=kwargs)
+            gym.register(id=env_id, entry_point=entry_point, kwargs=kwargs)

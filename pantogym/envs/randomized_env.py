@@ -1,0 +1,132 @@
+"""Gymnasium environment with the plant drawn anew at every reset, for robust controllers."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from ..actuator import Actuator
+from ..config import ActuatorConfig, CatenaryConfig, PantographConfig, load_actuator, load_catenary, load_pantograph
+from ..simulator import Simulator
+from .pantograph_env import PantographEnv
+
+__all__ = ["RandomizedPantographEnv", "RANDOMIZATION_RANGES"]
+
+# Ranges drawn uniformly at each reset [A: chosen here to span the operating envelope of a
+# high-speed line and the spread of the shared reference data; not from a standard].
+RANDOMIZATION_RANGES = {
+    "speed_kmh": (200.0, 350.0),  # also kept below 0.8 of the drawn catenary's wave speed
+    "static_uplift_scale": (0.9, 1.1),  # times the pantograph config's static uplift force
+    "aerodynamic_scale": (0.8, 1.2),  # times its aerodynamic terms
+    "irregularity_amplitude_m": (0.0, 0.005),  # contact-wire height error: 3 sines, wavelengths 5-60 m
+    "sensor_noise_n": (0.0, 5.0),
+    "actuator_time_constant_scale": (0.5, 2.0),  # times the actuator config's lag
+}
+# Catenary variants: (contact-wire tension scale, damping scale) [A]. Each has its own modal basis,
+# built once and cached on disk, so resets stay cheap.
+CATENARY_BANK = ((1.0, 1.0), (0.95, 1.0), (1.05, 1.0), (1.0, 2.0), (0.95, 2.0), (1.05, 2.0))
+MAX_SPEED_OVER_WAVE_SPEED = 0.8
+
+
+class RandomizedPantographEnv(PantographEnv):
+    """:class:`PantographEnv` with the plant drawn from ``self.np_random`` at every reset.
+
+    Drawn at each reset (ranges in ``RANDOMIZATION_RANGES``, documented there): the speed (200-350
+    km/h, below 0.8 of the wave speed), the static uplift force (+/-10 %), the aerodynamic uplift
+    (+/-20 %), a contact-wire height irregularity (three sines of random wavelength 5-60 m and phase,
+    total amplitude up to 5 mm), the sensor noise (0-5 N), the actuator lag (x0.5-x2) and a catenary
+    variant from ``CATENARY_BANK`` (contact-wire tension x0.95/1/1.05, Rayleigh damping x1/x2).
+    ``info`` of ``reset`` holds what was drawn (``info["plant"]``). Spaces, reward and episode end
+    are those of :class:`PantographEnv`; the observation's speed entry tells the policy the speed.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    def __init__(
+        self,
+        catenary: str | os.PathLike[str] | CatenaryConfig = "benchmark-2015",
+        pantograph: str | os.PathLike[str] | PantographConfig = "benchmark-2015",
+        *,
+        actuator: str | os.PathLike[str] | ActuatorConfig = "frame-20ms",
+        **kwargs: Any,
+    ) -> None:
+        if "speed_kmh" in kwargs:
+            raise ValueError("speed_kmh is drawn at each reset in the randomised environment; use pantogym/Pantograph-v0 for a fixed speed")
+        base = load_catenary(catenary)
+        self._catenary_bank = [
+            dataclasses.replace(
+                base,
+                contact_wire=dataclasses.replace(base.contact_wire, tension_n=base.contact_wire.tension_n * tension),
+                damping=dataclasses.replace(
+                    base.damping, alpha_per_s=base.damping.alpha_per_s * damping, beta_s=base.damping.beta_s * damping
+                ),
+            )
+            for tension, damping in CATENARY_BANK
+        ]
+        self._pantograph_config = load_pantograph(pantograph)
+        self._actuator_config = load_actuator(actuator)
+        low_speed = RANDOMIZATION_RANGES["speed_kmh"][0]
+        super().__init__(base, self._pantograph_config, low_speed, actuator=self._actuator_config, **kwargs)
+        self._plant: dict[str, Any] = {}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        # super().reset seeds np_random, then builds the simulator through _new_simulator, which draws.
+        obs, info = super().reset(seed=seed, options=options)
+        info["plant"] = dict(self._plant)
+        return obs, info
+
+    def _new_simulator(self) -> Simulator:
+        if not hasattr(self, "_plant"):  # construction: the nominal plant validates the configs
+            return super()._new_simulator()
+        rng = self.np_random
+        ranges = RANDOMIZATION_RANGES
+        variant = int(rng.integers(len(self._catenary_bank)))
+        catenary = self._catenary_bank[variant]
+        top_speed = min(ranges["speed_kmh"][1], MAX_SPEED_OVER_WAVE_SPEED * catenary.wave_speed_m_per_s * 3.6)
+        speed = float(rng.uniform(ranges["speed_kmh"][0], top_speed))
+        uplift = self._pantograph_config.uplift
+        static_scale, aero_scale = float(rng.uniform(*ranges["static_uplift_scale"])), float(rng.uniform(*ranges["aerodynamic_scale"]))
+        pantograph = dataclasses.replace(
+            self._pantograph_config,
+            uplift=dataclasses.replace(
+                uplift,
+                static_force_n=uplift.static_force_n * static_scale,
+                aero_a_n=uplift.aero_a_n * aero_scale,
+                aero_b1_n_per_kmh=uplift.aero_b1_n_per_kmh * aero_scale,
+                aero_b_n_per_kmh2=uplift.aero_b_n_per_kmh2 * aero_scale,
+            ),
+        )
+        amplitude = float(rng.uniform(*ranges["irregularity_amplitude_m"]))
+        wavelengths = rng.uniform(5.0, 60.0, 3)
+        phases = rng.uniform(0.0, 2.0 * math.pi, 3)
+        weights = rng.dirichlet(np.ones(3)) * amplitude
+
+        def irregularity(x: np.ndarray) -> np.ndarray:
+            return sum(w * np.sin(2.0 * np.pi * x / lam + ph) for w, lam, ph in zip(weights, wavelengths, phases))
+
+        self.sensor_noise_n = float(rng.uniform(*ranges["sensor_noise_n"]))
+        lag_scale = float(rng.uniform(*ranges["actuator_time_constant_scale"]))
+        actuator = dataclasses.replace(self._actuator_config, time_constant_s=self._actuator_config.time_constant_s * lag_scale)
+        sim = Simulator(
+            catenary, pantograph, speed, n_pantographs=self._simulator_args["n_pantographs"], spacing_m=self._simulator_args["spacing_m"],
+            model=self._simulator_args["model"], record=True, height_irregularity=irregularity,
+        )  # fmt: skip
+        self.actuator = Actuator(actuator, sim.n_pantographs, sim.dt_s, self.control_period_s)
+        self.force_reference_n = float(sim.pantograph.static_force_n.sum())
+        self._plant = {
+            "catenary_variant": variant,
+            "contact_wire_tension_n": catenary.contact_wire.tension_n,
+            "damping_scale": CATENARY_BANK[variant][1],
+            "speed_kmh": speed,
+            "uplift_force_n": self.force_reference_n,
+            "irregularity_amplitude_m": amplitude,
+            "sensor_noise_n": self.sensor_noise_n,
+            "actuator_time_constant_s": actuator.time_constant_s,
+        }
+        return sim
