@@ -190,3 +190,24 @@ def test_height_irregularity_changes_the_contact_force():
     assert rough["sigma"] > smooth["sigma"] + 1.0
     with pytest.raises(ValueError, match="height_irregularity"):
         simulate("en50318-2002", "en50318-2002", 250.0, height_irregularity=lambda x: np.full(3, np.nan))
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_stable_baselines3_env_checker_passes_without_warnings(env_id):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")  # `make test` installs the rl extra
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sb3_checker.check_env(gym.make(env_id).unwrapped, warn=True)
+    assert not [str(w.message) for w in caught]
+
+
+def test_ppo_runs_on_the_env():
+    sb3 = pytest.importorskip("stable_baselines3")
+    torch = pytest.importorskip("torch")
+    torch.set_num_threads(1)
+    env = gym.make("pantogym/Pantograph-v0", catenary="en50318-2002", pantograph="en50318-2002", speed_kmh=300.0)
+    model = sb3.PPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=2, seed=0, device="cpu")
+    model.learn(total_timesteps=256)
+    assert model.num_timesteps >= 256
+    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+    assert env.action_space.contains(action)
