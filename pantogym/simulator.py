@@ -253,9 +253,6 @@ class Simulator:
                     np.add.at(schur, (rows - cols, cols), -(gamma**2) * mass[keep, c1] * mass[keep, c2] / mode_d[keep])
             damping_band = alpha * mod.boundary_mass_band + beta * mod.boundary_stiffness_band
             self._u, self._q1, self._q2 = np.zeros(n), np.zeros(n), np.zeros(n)
-            # invalid couplings point at DOF 0 with mass 0: the kernel's loops need no branch
-            coupling_dof = np.where(mod.mode_coupling_dof >= 0, mod.mode_coupling_dof, 0)
-            coupling_mass = np.where(mod.mode_coupling_dof >= 0, mod.mode_coupling_mass, 0.0)
             state = (
                 self._u, self._q1, self._q2, self._slack, np.zeros_like(schur), np.zeros(n_d, dtype=np.bool_),
                 np.zeros((n_p, 4, n_b)), np.full(n_p, -1, dtype=np.int64), self._int_state,
@@ -263,7 +260,7 @@ class Simulator:
             )  # fmt: skip
             params = (
                 schur, mod.boundary_mass_band, damping_band, alpha + beta * mod.mode_eigenvalue, 1.0 / mode_d,
-                coupling_dof, coupling_mass, *mod.segment_layout(), mod.dropper_contact_dof, mod.dropper_messenger_dof, *droppers,
+                *mod.segment_layout(), mod.dropper_contact_dof, mod.dropper_messenger_dof, *droppers,
                 *contact_geometry, mod.element_segment, mod.element_boundary_dof, mod.element_boundary_shape,
                 mod.element_mode_start, mod.element_mode_count, mod.element_mode_shape, mod.element_residual,
                 mod.support_contact_dof, *pantograph_params,

@@ -133,8 +133,6 @@ def advance_modal(
     boundary_damping_band,
     mode_damping,
     mode_inverse_d,
-    coupling_dof,
-    coupling_mass,
     segment_start,
     segment_dof,
     mode_mass,
@@ -202,7 +200,6 @@ def advance_modal(
     rr_b = work[3, :n_b]
     ubar_b = work[4, :n_b]
     y_b = work[5, :n_b]
-    n_c = coupling_dof.shape[1]
     trial = np.empty(n_d, dtype=np.bool_)
     new_slack = np.empty(n_d, dtype=np.bool_)
     fe_dofs = np.empty((n_p, 4), dtype=np.int64)
@@ -290,13 +287,12 @@ def advance_modal(
                 start = element_mode_start[e] - n_b
                 for c in range(4):
                     rho[c] = g_b[p, c]
+                # a segment's modes couple to its boundary DOFs in the element's slot order (mode_mass[c])
                 for j in range(element_mode_count[e]):
                     t_j = gamma * g_q[p, j] * mode_inverse_d[start + j]
-                    for c in range(n_c):
-                        b = coupling_dof[start + j, c]
-                        for c2 in range(4):
-                            if b >= 0 and element_boundary_dof[e, c2] == b:
-                                rho[c2] -= t_j * coupling_mass[start + j, c]
+                    for c in range(4):
+                        if element_boundary_dof[e, c] >= 0:
+                            rho[c] -= t_j * mode_mass[c, start + j]
                 for c in range(4):
                     if element_boundary_dof[e, c] >= 0 and rho[c] != 0.0:
                         col = columns[p, c]
@@ -325,17 +321,17 @@ def advance_modal(
                 for j in range(element_mode_count[e]):
                     jj = start + j
                     mb = 0.0
-                    for c in range(n_c):
-                        b = coupling_dof[jj, c]
+                    for c in range(4):
+                        b = element_boundary_dof[e, c]
                         if b >= 0:
-                            mb += coupling_mass[jj, c] * ubar_b[b]
+                            mb += mode_mass[c, jj] * ubar_b[b]
                     w += g_q[p, j] * (r_q[jj] - gamma * mb) * mode_inverse_d[jj]
                     for q in range(n_p):
                         mz = 0.0
-                        for c in range(n_c):
-                            b = coupling_dof[jj, c]
+                        for c in range(4):
+                            b = element_boundary_dof[e, c]
                             if b >= 0:
-                                mz += coupling_mass[jj, c] * response_b[q, b]
+                                mz += mode_mass[c, jj] * response_b[q, b]
                         own = g_q[p, j] if q == p else 0.0
                         coupling[p, q] += g_q[p, j] * (own - gamma * mz) * mode_inverse_d[jj]
                 coupling[p, p] += residual[p]
