@@ -7,7 +7,7 @@ import os
 import numpy as np
 
 from .metrics import lowpass
-from .simulator import SimulationResult
+from .simulator import SimulationResult, Simulator
 
 
 def _pyplot():
@@ -71,3 +71,41 @@ def plot_elasticity(
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def render_frame(sim: Simulator, force_reference_n: float, *, window_m: float = 60.0, history_s: float = 1.0) -> np.ndarray:
+    """An RGB frame (uint8, height x width x 3) of a running simulation: the contact wire's height
+    within ``window_m`` around the pantographs, heads marked, and the last ``history_s`` of contact force."""
+    plt = _pyplot()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig, (wire_ax, force_ax) = plt.subplots(2, 1, figsize=(6.4, 4.8), dpi=100)
+    FigureCanvasAgg(fig)
+    cat = sim.catenary
+    station_x, static_height = sim.static_contact_height_m
+    uplift = sim.catenary_state[0][np.maximum(cat.contact_dofs[:, 0], 0)] * (cat.contact_dofs[:, 0] >= 0)
+    positions = sim.positions_m
+    z, _ = sim.pantograph_state
+    low, high = positions.min() - window_m / 2, positions.max() + window_m / 2
+    shown = (station_x >= low) & (station_x <= high)
+    wire_ax.plot(station_x[shown], 1e3 * (static_height + uplift)[shown], color="tab:blue", lw=1.2, label="contact wire")
+    wire_ax.plot(positions, 1e3 * z[:, -1], "v", color="tab:red", ms=8, label="pantograph head")
+    for x in cat.support_x_m:
+        if low <= x <= high:
+            wire_ax.axvline(x, color="0.6", lw=0.8, ls=":")
+    wire_ax.set(xlim=(low, high), xlabel="position (m)", ylabel="height (mm)", title=f"{sim.speed_kmh:g} km/h, t = {sim.time_s:.2f} s")
+    wire_ax.legend(loc="upper right", fontsize=7)
+    n = min(sim.step_index, int(round(history_s / sim.dt_s)))
+    if n > 0:
+        forces = sim.result().contact_force_n[:, -n:]
+        t = sim.time_s + (np.arange(n) - n + 1) * sim.dt_s
+        for p in range(forces.shape[0]):
+            force_ax.plot(t, forces[p], lw=0.8, label=f"pantograph {p}")
+    force_ax.axhline(force_reference_n, color="0.4", lw=0.8, ls="--", label="F_ref")
+    force_ax.set(xlabel="time (s)", ylabel="contact force (N)")
+    force_ax.legend(loc="upper left", fontsize=7)
+    fig.tight_layout()
+    fig.canvas.draw()
+    frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    return frame

@@ -233,8 +233,9 @@ class Simulator:
             params = (
                 s_taut, cat.mass_band, damping_band, cat.dropper_contact_dof, cat.dropper_messenger_dof, *droppers,
                 *contact_geometry, cat.support_contact_dof, *pantograph_params,
-                np.array([dt, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s]), np.zeros((3, n)),
+                np.array([dt, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s]),
             )  # fmt: skip
+            work = (np.zeros((3, n)),)
             self._kernel = advance_exact
         else:
             mod = self.modal
@@ -264,11 +265,17 @@ class Simulator:
                 *contact_geometry, mod.element_segment, mod.element_boundary_dof, mod.element_boundary_shape,
                 mod.element_mode_start, mod.element_mode_count, mod.element_mode_shape, mod.element_residual,
                 mod.support_contact_dof, *pantograph_params,
-                np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s]), np.zeros((6, n)), np.zeros((n_p, n_b)),
+                np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s]),
             )  # fmt: skip
+            work = (np.zeros((6, n)), np.zeros((n_p, n_b)))
             self._kernel = advance_modal
         self._kernel_state = state
+        for a in params:  # shared, never written: read-only also lets environments share them between copies
+            if isinstance(a, np.ndarray):
+                a.flags.writeable = False
         self._kernel_params = params
+        self._kernel_work = work  # evolving scratch (the modal kernel keeps its right-hand side there)
+        self._initial_values = [a.copy() for a in self._evolving_arrays()]
         # Record buffers grow by doubling (a slow run over a long section would otherwise
         # allocate its whole history up front); without recording they are scratch space.
         self._records = self._allocate_records(min(self.n_steps_total, 1 << 14) if self.record else 1)
@@ -279,17 +286,50 @@ class Simulator:
         n_p, n_s = self.n_pantographs, len(self.catenary.support_x_m)
         return np.zeros((n_p, n_steps)), np.zeros((n_s, n_steps)), np.zeros((n_p, n_steps))
 
+    def _evolving_arrays(self) -> list[np.ndarray]:
+        """Every array the kernel changes, the records and diagnostics aside."""
+        return [*self._kernel_state, *self._kernel_work]
+
+    def reset(self) -> None:
+        """Back to the starting state (time 0, static state, pantographs at rest), in place."""
+        for target, value in zip(self._evolving_arrays(), self._initial_values, strict=True):
+            target[...] = value
+        self._diagnostics[:] = 0
+        self._last_call_force = np.zeros((self.n_pantographs, 0))
+
+    def kernel_arrays(self) -> tuple[tuple, tuple, tuple, tuple, np.ndarray]:
+        """(state, parameters, work, records, diagnostics) as the kernel takes them, for callers that
+        drive the kernel themselves (the environments' batched step). The records are grown to the
+        whole pass first, so the arrays stay the same objects until the end of the pass; the
+        parameters are read-only and equal between simulators of the same arguments."""
+        if self.record:
+            self._grow_records(self.n_steps_total)
+        return self._kernel_state, self._kernel_params, self._kernel_work, self._records, self._diagnostics
+
+    @property
+    def kernel(self) -> Callable:
+        """The numba kernel this simulator drives (``advance_modal`` or ``advance_exact``)."""
+        return self._kernel
+
+    def _grow_records(self, n_steps: int) -> None:
+        capacity = self._records[0].shape[1]
+        if n_steps > capacity:
+            start = self.step_index if self.record else 0
+            grown = self._allocate_records(max(n_steps, 2 * capacity) if self.record else n_steps)
+            for new, old in zip(grown, self._records):
+                new[:, :start] = old[:, :start]
+            self._records = grown
+
     # -- pickling: rebuild from the arguments, then restore the evolving arrays --------------
     def __getstate__(self) -> dict:
-        evolving = [a for a in (*self._kernel_state, *self._kernel_params) if isinstance(a, np.ndarray) and a.flags.writeable]
+        evolving = self._evolving_arrays()
         return {"init_args": self._init_args, "evolving": evolving, "records": self._records, "diagnostics": self._diagnostics}
 
     def __setstate__(self, state: dict) -> None:
         # Rebuilding shares the read-only cached model arrays, so the kernel runs the same compiled
         # specialisation as the original and a copy continues bit for bit.
         self.__init__(**state["init_args"])
-        evolving = [a for a in (*self._kernel_state, *self._kernel_params) if isinstance(a, np.ndarray) and a.flags.writeable]
-        for target, value in zip(evolving, state["evolving"], strict=True):
+        for target, value in zip(self._evolving_arrays(), state["evolving"], strict=True):
             target[...] = value
         self._records = state["records"]
         self._diagnostics[:] = state["diagnostics"]
@@ -346,6 +386,12 @@ class Simulator:
         return self.modal.to_full(self._u), self.modal.to_full(velocity)
 
     @property
+    def static_contact_height_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x of the FE stations in m, static contact-wire height there in m from the supports'
+        height): the design profile plus the height irregularity, as the pantograph meets it."""
+        return self.catenary.station_x_m, self._contact_height_m
+
+    @property
     def diagnostics(self) -> dict[str, int]:
         d = self._diagnostics
         return {
@@ -386,14 +432,9 @@ class Simulator:
             )
         forces = self._actuator_array(actuator_force_n, n_steps)
         start = self.step_index if self.record else 0
-        capacity = self._records[0].shape[1]
-        if start + n_steps > capacity:
-            grown = self._allocate_records(max(start + n_steps, 2 * capacity) if self.record else n_steps)
-            for new, old in zip(grown, self._records):
-                new[:, :start] = old[:, :start]
-            self._records = grown
+        self._grow_records(start + n_steps)
         out = tuple(a[:, start : start + n_steps] for a in self._records)
-        status = self._kernel(n_steps, forces, *self._kernel_state, *self._kernel_params, *out, self._diagnostics)
+        status = self._kernel(n_steps, forces, *self._kernel_state, *self._kernel_params, *self._kernel_work, *out, self._diagnostics)
         self._last_call_force = out[0]
         if status != STATUS_OK:
             what = "a non-finite state" if status == STATUS_NOT_FINITE else "a system that is not positive definite"

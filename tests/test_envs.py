@@ -151,8 +151,8 @@ def test_dual_pantograph_env_controls_both_or_only_the_trailing_one():
     obs, _ = trailing.reset(seed=0)
     assert obs.shape == (9,)
     obs, *_ = trailing.step(np.array([1.0], dtype=np.float32))
-    assert trailing.unwrapped.actuator.force_n[0] == 0.0  # the leading one is passive
-    assert trailing.unwrapped.actuator.force_n[1] > 0.0
+    assert trailing.unwrapped.actuator_force_n[0] == 0.0  # the leading one is passive
+    assert trailing.unwrapped.actuator_force_n[1] > 0.0
 
 
 def test_import_pantogym_does_not_import_heavy_optional_packages():

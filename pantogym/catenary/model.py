@@ -148,6 +148,18 @@ class CatenaryModel:
         u = scipy.linalg.solveh_banded(self.stiffness_band, rhs, lower=True)
         return np.array([values @ u[dofs, i] for i, (dofs, values) in enumerate(shapes)]) * 1e3
 
+    def elasticity_profile_mm_per_n(self, step_m: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+        """(x in m, static elasticity in mm/N) every ``step_m`` over the section, computed once per model."""
+        key = f"_elasticity_profile_{step_m!r}"
+        if key not in self.__dict__:
+            x = np.arange(0.0, self.config.section_length_m + 0.5 * step_m, step_m)
+            chunks = [self.static_elasticity_mm_per_n(x[i : i + 256]) for i in range(0, len(x), 256)]  # bounded RHS memory
+            profile = (x, np.concatenate(chunks))
+            for a in profile:
+                a.flags.writeable = False
+            object.__setattr__(self, key, profile)  # a cache on a frozen model
+        return self.__dict__[key]
+
 
 # ----------------------------------------------------------------------------------------------
 # Building

@@ -10,19 +10,24 @@ import gymnasium as gym
 
 from .pantograph_env import OBSERVATION_PER_PANTOGRAPH, PantographEnv
 from .randomized_env import RANDOMIZATION_RANGES, RandomizedPantographEnv
+from .vector_env import PantographVectorEnv
 
-__all__ = ["PantographEnv", "RandomizedPantographEnv", "OBSERVATION_PER_PANTOGRAPH", "RANDOMIZATION_RANGES", "register_envs", "ENV_IDS"]
+__all__ = [
+    "PantographEnv", "RandomizedPantographEnv", "PantographVectorEnv", "OBSERVATION_PER_PANTOGRAPH", "RANDOMIZATION_RANGES",
+    "register_envs", "ENV_IDS",
+]  # fmt: skip
 
-# id -> (entry point, default keyword arguments)
-ENV_IDS: dict[str, tuple[str, dict]] = {
-    "pantogym/Pantograph-v0": ("pantogym.envs.pantograph_env:PantographEnv", {}),
-    "pantogym/PantographRandomized-v0": ("pantogym.envs.randomized_env:RandomizedPantographEnv", {}),
-    "pantogym/DualPantograph-v0": ("pantogym.envs.pantograph_env:PantographEnv", {"n_pantographs": 2, "spacing_m": 200.0}),
+_VECTOR = "pantogym.envs.vector_env:PantographVectorEnv"
+# id -> (entry point, native vector entry point or None, default keyword arguments)
+ENV_IDS: dict[str, tuple[str, str | None, dict]] = {
+    "pantogym/Pantograph-v0": ("pantogym.envs.pantograph_env:PantographEnv", _VECTOR, {}),
+    "pantogym/PantographRandomized-v0": ("pantogym.envs.randomized_env:RandomizedPantographEnv", None, {}),
+    "pantogym/DualPantograph-v0": ("pantogym.envs.pantograph_env:PantographEnv", _VECTOR, {"n_pantographs": 2, "spacing_m": 200.0}),
 }
 
 
 def register_envs() -> None:
     """Register every pantogym id that is not registered yet."""
-    for env_id, (entry_point, kwargs) in ENV_IDS.items():
+    for env_id, (entry_point, vector_entry_point, kwargs) in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, kwargs=kwargs)
+            gym.register(id=env_id, entry_point=entry_point, vector_entry_point=vector_entry_point, kwargs=kwargs)

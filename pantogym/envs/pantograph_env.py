@@ -2,37 +2,33 @@
 
 from __future__ import annotations
 
-import math
 import os
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import scipy.signal
 from gymnasium import spaces
 
-from ..actuator import Actuator
 from ..arguments import non_negative_number, positive_number
-from ..config import ActuatorConfig, CatenaryConfig, PantographConfig
-from ..kernels.signals import filter_contact_forces
-from ..metrics import MEASUREMENT_BAND_HZ
+from ..config import ActuatorConfig, CatenaryConfig, PantographConfig, load_actuator
 from ..simulator import DEFAULT_DT_S, MODELS, Simulator
+from .batch import OBSERVATION_PER_PANTOGRAPH, ControlBatch
 
-__all__ = ["PantographEnv", "OBSERVATION_PER_PANTOGRAPH"]
+__all__ = ["PantographEnv", "OBSERVATION_PER_PANTOGRAPH", "OBSERVATION_MODES", "check_actions"]
 
-# (name, unit, scale): observation entry = value / scale; one block per controlled pantograph.
-OBSERVATION_PER_PANTOGRAPH = (
-    ("head displacement", "m", 0.1),
-    ("head velocity", "m/s", 1.0),
-    ("frame displacement (actuated mass)", "m", 0.1),
-    ("frame velocity (actuated mass)", "m/s", 1.0),
-    ("measured contact force / F_ref", "1", 1.0),
-    ("actuator force / force limit", "1", 1.0),
-    ("speed", "m/s", 100.0),
-    ("sin(2 pi position in span)", "1", 1.0),
-    ("cos(2 pi position in span)", "1", 1.0),
-)
-FAILURE_HEIGHT_M = 0.5
+OBSERVATION_MODES = ("measured", "full")
+
+
+def check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """Actions as float64 of ``shape``, clipped to [-1, 1]; a wrong shape, NaN or inf raises ValueError."""
+    actions = np.asarray(actions, dtype=float)
+    if actions.shape != shape:
+        actions = actions.reshape(-1) if actions.size == int(np.prod(shape)) and len(shape) == 1 else actions
+        if actions.shape != shape:
+            raise ValueError(f"action must have shape {shape}, got {actions.shape}")
+    if not np.all(np.isfinite(actions)):
+        raise ValueError(f"action must be finite, got {actions.tolist()}")
+    return np.clip(actions, -1.0, 1.0)
 
 
 class PantographEnv(gym.Env):
@@ -53,7 +49,7 @@ class PantographEnv(gym.Env):
 
     ## Observation Space
 
-    ``Box(-inf, inf, (9 n_controlled,), float32)``, per controlled pantograph (value / scale):
+    ``Box(-inf, inf, (n_obs,), float32)``. Per controlled pantograph (value / scale):
 
     | index | observation | unit | scale |
     |---|---|---|---|
@@ -66,6 +62,18 @@ class PantographEnv(gym.Env):
     | 5 | actuator force / force limit | 1 | 1 |
     | 6 | train speed | m/s | 100 |
     | 7, 8 | sin, cos of 2 pi times the position in the current span (0 at a support) | 1 | 1 |
+    | 9 + 2 v | preview ``v``: static contact-wire height ``preview_m[v]`` ahead (design profile | m | 0.1 |
+    |         | and irregularity, from the supports' height) | | |
+    | 10 + 2 v | preview ``v``: static elasticity there (every dropper taut) | mm/N | 1 |
+
+    so ``9 + 2 len(preview_m)`` entries per controlled pantograph (``preview_m`` default: none).
+    With ``observation="full"`` (for model-based research) the whole state follows: every
+    pantograph mass of every pantograph (displacement / 0.1 m, velocity / 1 m/s, pairs in the
+    pantograph config's order, pantograph by pantograph), then the catenary's state vector of the
+    simulator (displacements / 0.1 m, then rates / 1 m/s): for the modal model the boundary DOFs
+    (physical, m or rad) then the modal coordinates (unit-mass modes, m kg^0.5); for the exact one
+    the FE DOFs. With the actuator, sensor and filter states in the measured block this is all the
+    step depends on, the reward filter's two states per pantograph aside.
 
     ## Rewards
 
@@ -85,20 +93,26 @@ class PantographEnv(gym.Env):
     :mod:`pantogym.metrics` (the numbers ``pantogym simulate`` prints) and its RMS actuator force
     (``rms_actuator_n``).
 
+    ## Rendering
+
+    ``render_mode="rgb_array"`` (needs matplotlib, ``pip install 'pantogym[plot]'``): the contact
+    wire's height around the pantographs with the heads marked, and the last second of contact force.
+
     ## Arguments
 
     ``catenary``, ``pantograph``, ``actuator`` (names or paths of configs), ``speed_kmh``,
     ``n_pantographs`` and ``spacing_m``, ``controlled`` (``"all"`` or ``"trailing"``),
     ``control_period_s`` (default 5 ms), ``model`` (``"modal"`` default, or ``"exact"``),
     ``sensor_noise_n``, ``sensor_bandwidth_hz``, ``force_reference_n``, ``loss_weight``,
-    ``effort_weight``, ``filtered_reward``.
+    ``effort_weight``, ``filtered_reward``, ``preview_m``, ``observation`` (``"measured"`` or
+    ``"full"``), ``render_mode``.
 
     ## Version History
 
     * v0: initial version.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(
         self,
@@ -118,120 +132,140 @@ class PantographEnv(gym.Env):
         loss_weight: float = 1.0,
         effort_weight: float = 0.01,
         filtered_reward: bool = True,
+        preview_m: tuple[float, ...] | list[float] = (),
+        observation: str = "measured",
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode must be None (this environment does not render), got {render_mode!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
         if model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
         if controlled not in ("all", "trailing"):
             raise ValueError(f"controlled must be 'all' or 'trailing', got {controlled!r}")
+        if observation not in OBSERVATION_MODES:
+            raise ValueError(f"observation must be one of {OBSERVATION_MODES}, got {observation!r}")
         control_period_s = positive_number("control_period_s", control_period_s)
         dt = DEFAULT_DT_S[model]
         substeps = control_period_s / dt
         if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
             raise ValueError(f"control_period_s must be a whole multiple of the {model} model's time step {dt} s, got {control_period_s}")
-        self.substeps = int(round(substeps))
         self.control_period_s = control_period_s
         self.sensor_noise_n = non_negative_number("sensor_noise_n", sensor_noise_n)
-        self.sensor_bandwidth_hz = positive_number("sensor_bandwidth_hz", sensor_bandwidth_hz)
-        self.loss_weight = non_negative_number("loss_weight", loss_weight)
-        self.effort_weight = non_negative_number("effort_weight", effort_weight)
-        self.filtered_reward = bool(filtered_reward)
+        self.preview_m = tuple(non_negative_number(f"preview_m[{i}]", d) for i, d in enumerate(preview_m))
+        self.observation_mode = observation
+        self._batch_args = dict(
+            sensor_bandwidth_hz=positive_number("sensor_bandwidth_hz", sensor_bandwidth_hz),
+            loss_weight=non_negative_number("loss_weight", loss_weight),
+            effort_weight=non_negative_number("effort_weight", effort_weight),
+            filtered_reward=bool(filtered_reward),
+            preview_m=self.preview_m,
+            full_state=observation == "full",
+        )
+        self._force_reference_arg = None if force_reference_n is None else positive_number("force_reference_n", force_reference_n)
         self._simulator_args = dict(
             catenary=catenary, pantograph=pantograph, speed_kmh=speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m, model=model
         )
+        self.actuator_config = load_actuator(actuator)
         self._sim = self._new_simulator()  # validates the configs and the speed now, not at reset
         self.n_pantographs = self._sim.n_pantographs
         self.controlled = np.arange(self.n_pantographs) if controlled == "all" else np.array([self.n_pantographs - 1])
-        pan = self._sim.pantograph
-        self.force_reference_n = (
-            float(pan.static_force_n.sum()) if force_reference_n is None else positive_number("force_reference_n", force_reference_n)
-        )
-        self.actuator = Actuator(actuator, self.n_pantographs, dt, control_period_s)
-        self._actuated = pan.actuator_mass
-        supports = np.array(self._sim.catenary.config.support_positions_m)
-        self._supports = supports
+        self._batch = self._new_batch([self._sim])
         n_c = len(self.controlled)
         self.action_space = spaces.Box(-1.0, 1.0, (n_c,), np.float32)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (len(OBSERVATION_PER_PANTOGRAPH) * n_c,), np.float32)
-        self._scales = np.array([s for _, _, s in OBSERVATION_PER_PANTOGRAPH])
-        # causal 2nd-order Butterworth at the EN 50317 band for the reward; first-order sensor filter
-        self._reward_sos = scipy.signal.butter(2, MEASUREMENT_BAND_HZ, fs=1.0 / dt, output="sos")
-        self._sensor_decay = math.exp(-2.0 * math.pi * self.sensor_bandwidth_hz * dt)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self._batch.observation_size,), np.float32)
 
+    # -- building ---------------------------------------------------------------------------
     def _new_simulator(self) -> Simulator:
         return Simulator(**self._simulator_args, record=True)
+
+    def _new_batch(self, simulators: list[Simulator]) -> ControlBatch:
+        """A batch over ``simulators`` (built by :meth:`_new_simulator`) with this env's settings."""
+        pan = simulators[0].pantograph
+        reference = float(pan.static_force_n.sum()) if self._force_reference_arg is None else self._force_reference_arg
+        return ControlBatch(
+            simulators, self.actuator_config, self.control_period_s, self.controlled, force_reference_n=reference, **self._batch_args
+        )
+
+    def _start_pass(self) -> None:
+        """Put the plant at the start of a pass (a randomised env draws a new plant here)."""
+        self._sim.reset()
+
+    def sensor_noise(self) -> np.ndarray:
+        """Sensor noise (N) of one observation, one value per pantograph, drawn from ``np_random``."""
+        if self.sensor_noise_n > 0:
+            return self.np_random.normal(0.0, self.sensor_noise_n, self.n_pantographs)
+        return np.zeros(self.n_pantographs)
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control period."""
+        return self._batch.substeps
+
+    @property
+    def force_reference_n(self) -> float:
+        """F_ref of the reward and the measured-force observation, in N."""
+        return self._batch.force_reference_n
+
+    @property
+    def simulator(self) -> Simulator:
+        """The simulator of the current pass (read its state; stepping it directly desynchronises the env)."""
+        return self._sim
+
+    @property
+    def actuator_force_n(self) -> np.ndarray:
+        """Actuator force of each pantograph now, in N (a copy)."""
+        return self._batch.actuator_force_n(0)
 
     # -- Gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        self._sim = self._new_simulator()
-        self.actuator.reset()
-        force = self._sim.contact_force_n
-        zi = scipy.signal.sosfilt_zi(self._reward_sos)  # steady state for a constant input of 1
-        self._reward_state = np.ascontiguousarray(zi[None] * force[:, None, None])
-        self._measured_n = force.copy()
-        self._actuator_history: list[np.ndarray] = []
-        return self._observation(), {}
+        self._start_pass()
+        return self._batch.reset_copy(0, self.sensor_noise(), restart_simulator=False), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        action = np.asarray(action, dtype=float).reshape(-1)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"action must be finite, got {action.tolist()}")
-        action = np.clip(action, -1.0, 1.0)
-        command = np.zeros(self.n_pantographs)
-        command[self.controlled] = action * self.actuator.config.force_limit_n
-        forces = self.actuator.forces_over(command, self.substeps)
-        self._sim.step(forces, self.substeps)
-        raw = self._sim.last_call_contact_force_n
-        self._actuator_history.append(forces)
-        filtered = np.empty_like(raw)
-        filter_contact_forces(raw, self._reward_sos, self._reward_state, self._measured_n, self._sensor_decay, filtered)
-        seen = filtered if self.filtered_reward else raw
-        # math.fsum: exactly rounded, so the reward cannot depend on how numpy vectorises a sum
-        # over memory of a different alignment (a pickled copy must continue bit for bit)
-        force_term = -math.fsum((((seen - self.force_reference_n) / self.force_reference_n) ** 2).ravel()) / seen.size
-        loss_term = -self.loss_weight * float(np.count_nonzero(raw <= 0.0)) / raw.size
-        effort_term = -self.effort_weight * math.fsum(action**2) / action.size
-        reward = force_term + loss_term + effort_term
-        z, _ = self._sim.pantograph_state
-        terminated = bool(np.any(np.abs(z[:, -1]) > FAILURE_HEIGHT_M))
-        truncated = self._sim.steps_left < self.substeps and not terminated
-        info: dict[str, Any] = {
-            "reward_force": force_term,
-            "reward_loss": loss_term,
-            "reward_effort": effort_term,
-            "contact_force_n": raw[:, -1].copy(),
-            "actuator_force_n": self.actuator.force_n.copy(),
-        }
-        if terminated or truncated:
-            info["statistics"] = self.episode_statistics()
-        return self._observation(), float(reward), terminated, truncated, info
+        action = check_actions(action, self.action_space.shape)
+        obs, terms = self._batch.step(action[None], self.sensor_noise()[None], threads=False)
+        return (obs[0], *step_result(self._batch, 0, terms[0]))
 
-    # -- helpers ---------------------------------------------------------------------------
     def episode_statistics(self) -> list[dict[str, float]]:
         """EN 50318/50367 statistics of the pass so far per pantograph, with the RMS actuator force."""
-        stats = self._sim.result().statistics()
-        history = np.concatenate(self._actuator_history) if self._actuator_history else np.zeros((1, self.n_pantographs))
-        for p, s in enumerate(stats):
-            s["rms_actuator_n"] = float(np.sqrt(np.mean(history[:, p] ** 2)))
-        return stats
+        return self._batch.episode_statistics(0)
 
-    def _observation(self) -> np.ndarray:
-        z, zv = self._sim.pantograph_state
-        positions = self._sim.positions_m
-        noise = self.np_random.normal(0.0, self.sensor_noise_n, self.n_pantographs) if self.sensor_noise_n > 0 else 0.0
-        measured = (self._measured_n + noise) / self.force_reference_n
-        span = np.clip(np.searchsorted(self._supports, positions, side="right") - 1, 0, len(self._supports) - 2)
-        phase = 2.0 * np.pi * (positions - self._supports[span]) / (self._supports[span + 1] - self._supports[span])
-        speed = np.full(self.n_pantographs, self._sim.speed_m_per_s)
-        a = self._actuated
-        per = np.stack(
-            [z[:, -1], zv[:, -1], z[:, a], zv[:, a], measured, self.actuator.force_n / self.actuator.config.force_limit_n, speed,
-             np.sin(phase), np.cos(phase)],
-            axis=1,
-        )  # fmt: skip
-        return (per[self.controlled] / self._scales).astype(np.float32).reshape(-1)
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to the constructor")
+            return None
+        from ..plotting import render_frame  # matplotlib only when rendering
+
+        return render_frame(self._sim, self.force_reference_n)
+
+    # -- pickling: the numba batch is rebuilt around the unpickled simulator ------------------
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_batch"] = [a.copy() for a in self._batch.env_state(0)]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        env_state = state.pop("_batch")
+        self.__dict__.update(state)
+        self._batch = self._new_batch([self._sim])
+        for target, value in zip(self._batch.env_state(0), env_state, strict=True):
+            target[...] = value
+
+
+def step_result(batch: ControlBatch, i: int, terms: np.ndarray) -> tuple[float, bool, bool, dict[str, Any]]:
+    """(reward, terminated, truncated, info) of copy ``i`` after a step, from its reward terms."""
+    force_term, loss_term, effort_term, failed = (float(t) for t in terms)
+    terminated = failed > 0.0
+    truncated = batch.steps_left(i) < batch.substeps and not terminated
+    info: dict[str, Any] = {
+        "reward_force": force_term,
+        "reward_loss": loss_term,
+        "reward_effort": effort_term,
+        "contact_force_n": batch.contact_force_n(i),
+        "actuator_force_n": batch.actuator_force_n(i),
+    }
+    if terminated or truncated:
+        info["statistics"] = batch.episode_statistics(i)
+    return force_term + loss_term + effort_term, terminated, truncated, info

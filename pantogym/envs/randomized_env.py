@@ -9,7 +9,6 @@ from typing import Any
 
 import numpy as np
 
-from ..actuator import Actuator
 from ..config import ActuatorConfig, CatenaryConfig, PantographConfig, load_actuator, load_catenary, load_pantograph
 from ..simulator import Simulator
 from .pantograph_env import PantographEnv
@@ -76,14 +75,12 @@ class RandomizedPantographEnv(PantographEnv):
         self._plant: dict[str, Any] = {}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        # super().reset seeds np_random, then builds the simulator through _new_simulator, which draws.
+        # super().reset seeds np_random, then draws the plant in _start_pass
         obs, info = super().reset(seed=seed, options=options)
         info["plant"] = dict(self._plant)
         return obs, info
 
-    def _new_simulator(self) -> Simulator:
-        if not hasattr(self, "_plant"):  # construction: the nominal plant validates the configs
-            return super()._new_simulator()
+    def _start_pass(self) -> None:
         rng = self.np_random
         ranges = RANDOMIZATION_RANGES
         variant = int(rng.integers(len(self._catenary_bank)))
@@ -117,8 +114,9 @@ class RandomizedPantographEnv(PantographEnv):
             catenary, pantograph, speed, n_pantographs=self._simulator_args["n_pantographs"], spacing_m=self._simulator_args["spacing_m"],
             model=self._simulator_args["model"], record=True, height_irregularity=irregularity,
         )  # fmt: skip
-        self.actuator = Actuator(actuator, sim.n_pantographs, sim.dt_s, self.control_period_s)
-        self.force_reference_n = float(sim.pantograph.static_force_n.sum())
+        self.actuator_config = actuator
+        self._sim = sim
+        self._batch = self._new_batch([sim])
         self._plant = {
             "catenary_variant": variant,
             "contact_wire_tension_n": catenary.contact_wire.tension_n,
@@ -129,4 +127,3 @@ class RandomizedPantographEnv(PantographEnv):
             "sensor_noise_n": self.sensor_noise_n,
             "actuator_time_constant_s": actuator.time_constant_s,
         }
-        return sim

@@ -1,0 +1,195 @@
+"""Copies of one plant stepped together: what the single and the vector environments share.
+
+A :class:`ControlBatch` owns the actuator, sensor and reward-filter state of each copy and drives
+:func:`pantogym.kernels.control.control_step` on the copies' simulators, one control period per
+call. The single environment is a batch of one; the vector environment a batch of N (threads).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.signal
+from numba.typed import List
+
+from ..config import ActuatorConfig
+from ..kernels import control
+from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK
+from ..metrics import MEASUREMENT_BAND_HZ
+from ..simulator import SimulationError, Simulator
+
+__all__ = ["ControlBatch", "OBSERVATION_PER_PANTOGRAPH", "FAILURE_HEIGHT_M", "PREVIEW_ELASTICITY_STEP_M"]
+
+# (name, unit, scale): observation entry = value / scale; one block per controlled pantograph.
+OBSERVATION_PER_PANTOGRAPH = (
+    ("head displacement", "m", 0.1),
+    ("head velocity", "m/s", 1.0),
+    ("frame displacement (actuated mass)", "m", 0.1),
+    ("frame velocity (actuated mass)", "m/s", 1.0),
+    ("measured contact force / F_ref", "1", 1.0),
+    ("actuator force / force limit", "1", 1.0),
+    ("speed", "m/s", 100.0),
+    ("sin(2 pi position in span)", "1", 1.0),
+    ("cos(2 pi position in span)", "1", 1.0),
+)
+FAILURE_HEIGHT_M = 0.5
+PREVIEW_ELASTICITY_STEP_M = 0.5  # grid of the preview's elasticity table [A: droppers lie >= 4 m apart]
+
+
+class ControlBatch:
+    """Simulators of one plant, with the actuator, sensor and reward state of each, stepped by one numba call.
+
+    Args:
+        simulators: simulators built with the same arguments (``record=True``).
+        actuator: loaded actuator config.
+        control_period_s: a whole number of the simulators' time steps.
+        controlled: indices of the pantographs the actions drive.
+        sensor_bandwidth_hz, force_reference_n, loss_weight, effort_weight, filtered_reward: as the
+            environment's arguments of the same names.
+        preview_m: distances ahead (m) at which the observation holds the static height and elasticity.
+        full_state: append the whole state to the observation.
+    """
+
+    def __init__(
+        self,
+        simulators: Sequence[Simulator],
+        actuator: ActuatorConfig,
+        control_period_s: float,
+        controlled: np.ndarray,
+        *,
+        sensor_bandwidth_hz: float,
+        force_reference_n: float,
+        loss_weight: float,
+        effort_weight: float,
+        filtered_reward: bool,
+        preview_m: tuple[float, ...] = (),
+        full_state: bool = False,
+    ) -> None:
+        self.simulators = list(simulators)
+        sim = self.simulators[0]
+        self.n_copies, self.n_pantographs = len(self.simulators), sim.n_pantographs
+        self.dt_s = sim.dt_s
+        self.substeps = int(round(control_period_s / sim.dt_s))
+        self.actuator = actuator
+        self.delay_periods = int(round(actuator.delay_s / control_period_s))
+        self.controlled = np.ascontiguousarray(controlled, dtype=np.int64)
+        self.force_reference_n = force_reference_n
+        self.reward_sos = scipy.signal.butter(2, MEASUREMENT_BAND_HZ, fs=1.0 / sim.dt_s, output="sos")
+        floats = np.zeros(control.N_FLOAT_PARAMS)
+        floats[control.P_ACTUATOR_DECAY] = math.exp(-sim.dt_s / actuator.time_constant_s)
+        floats[control.P_ACTUATOR_MAX_CHANGE_N] = actuator.rate_limit_n_per_s * sim.dt_s
+        floats[control.P_FORCE_LIMIT_N] = actuator.force_limit_n
+        floats[control.P_SENSOR_DECAY] = math.exp(-2.0 * math.pi * sensor_bandwidth_hz * sim.dt_s)
+        floats[control.P_FORCE_REFERENCE_N] = force_reference_n
+        floats[control.P_LOSS_WEIGHT] = loss_weight
+        floats[control.P_EFFORT_WEIGHT] = effort_weight
+        floats[control.P_SPEED_M_PER_S] = sim.speed_m_per_s
+        floats[control.P_DT_S] = sim.dt_s
+        floats[control.P_FAILURE_HEIGHT_M] = FAILURE_HEIGHT_M
+        ints = np.zeros(control.N_INT_PARAMS, dtype=np.int64)
+        ints[control.P_ACTUATED_MASS] = sim.pantograph.actuator_mass
+        ints[control.P_FILTERED_REWARD] = int(filtered_reward)
+        ints[control.P_FULL_STATE] = int(full_state)
+        preview = np.asarray(preview_m, dtype=float)
+        if len(preview):
+            table_x, table_height = sim.static_contact_height_m
+            elasticity_x, elasticity = sim.catenary.elasticity_profile_mm_per_n(PREVIEW_ELASTICITY_STEP_M)
+            table_height = np.interp(elasticity_x, table_x, table_height)
+            table_x = elasticity_x
+        else:
+            table_x = table_height = elasticity = np.zeros(1)
+        scales = np.array([s for _, _, s in OBSERVATION_PER_PANTOGRAPH])
+        supports = np.array(sim.catenary.config.support_positions_m)
+        self.env_params = (
+            self.controlled, floats, ints, supports, scales, np.array(sim.start_x_m), preview, table_x, table_height, elasticity,
+            self.reward_sos,
+        )  # fmt: skip
+        for a in self.env_params:
+            a.flags.writeable = False
+        n_c, n_m = len(self.controlled), sim.pantograph.n_masses
+        self.observation_size = n_c * (control.N_MEASURED + 2 * len(preview))
+        if full_state:
+            self.observation_size += 2 * self.n_pantographs * n_m + 2 * sim.kernel_arrays()[0][0].shape[0]
+        self.sim_params = sim.kernel_arrays()[1]
+        self._copies = List()
+        self._env_states = []
+        for s in self.simulators:
+            if s.kernel is not sim.kernel or s.dt_s != sim.dt_s:
+                raise ValueError("the simulators of a batch must share their arguments")
+            state, _, work, records, diagnostics = s.kernel_arrays()
+            env_state = (
+                np.zeros(self.n_pantographs), np.zeros((self.delay_periods, self.n_pantographs)), np.zeros(1, dtype=np.int64),
+                np.zeros((self.n_pantographs, self.reward_sos.shape[0], 2)), np.zeros(self.n_pantographs), np.zeros(self.n_pantographs),
+            )  # fmt: skip
+            self._env_states.append(env_state)
+            self._copies.append((env_state, state, work, records, diagnostics))
+        self._status = np.zeros(self.n_copies, dtype=np.int64)
+
+    def reset_copy(self, i: int, noise_n: np.ndarray, *, restart_simulator: bool = True) -> np.ndarray:
+        """Restart copy ``i`` (simulator, actuator, filters) and return its first observation."""
+        sim = self.simulators[i]
+        if restart_simulator:
+            sim.reset()
+        force = sim.contact_force_n
+        actuator_force, queue, queue_index, reward_state, sensor_state, effort_sq = self._env_states[i]
+        actuator_force[:] = 0.0
+        queue[:] = 0.0
+        queue_index[:] = 0
+        zi = scipy.signal.sosfilt_zi(self.reward_sos)  # steady state for a constant input of 1
+        reward_state[...] = zi[None] * force[:, None, None]
+        sensor_state[:] = force
+        effort_sq[:] = 0.0
+        obs = np.zeros(self.observation_size, dtype=np.float32)
+        control.observe(self._env_states[i], self._copies[i][1], self.env_params, np.ascontiguousarray(noise_n, dtype=float), obs)
+        return obs
+
+    def step(
+        self, actions: np.ndarray, noise_n: np.ndarray, *, threads: bool, active: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One control period for every copy (or those where ``active``): ``actions`` (n, n_c)
+        clipped fractions of the force limit, ``noise_n`` (n, n_p). Returns (observations (n, n_obs)
+        float32, terms (n, 4): force, loss and effort reward terms and 1.0 where a head left the
+        wire); rows of inactive copies are left unset."""
+        active = np.ones(self.n_copies, dtype=np.bool_) if active is None else active
+        for i in np.flatnonzero(active):
+            if self.simulators[i].steps_left < self.substeps:
+                raise SimulationError(f"copy {i} reached the end of its pass; reset it before stepping")
+        obs = np.zeros((self.n_copies, self.observation_size), dtype=np.float32)
+        terms = np.zeros((self.n_copies, 4))
+        self._status[:] = STATUS_OK
+        threads = threads and self.n_copies > 1  # one copy: no thread launch
+        control.control_step(
+            threads, self.substeps, active, actions, noise_n, self._copies, self.sim_params, self.env_params, obs, terms, self._status
+        )
+        bad = np.flatnonzero(self._status != STATUS_OK)
+        if len(bad):
+            i = int(bad[0])
+            what = "a non-finite state" if self._status[i] == STATUS_NOT_FINITE else "a system that is not positive definite"
+            raise SimulationError(f"copy {i}: the simulation reached {what} at t = {self.simulators[i].time_s:.4f} s")
+        return obs, terms
+
+    def env_state(self, i: int) -> tuple[np.ndarray, ...]:
+        """Copy ``i``'s actuator, sensor and reward-filter arrays (live; see pantogym.kernels.control)."""
+        return self._env_states[i]
+
+    def steps_left(self, i: int) -> int:
+        return self.simulators[i].steps_left
+
+    def actuator_force_n(self, i: int) -> np.ndarray:
+        """Actuator force of each pantograph of copy ``i`` now, in N (a copy)."""
+        return self._env_states[i][0].copy()
+
+    def contact_force_n(self, i: int) -> np.ndarray:
+        """Raw contact force of each pantograph of copy ``i`` at the last physics step, in N (a copy)."""
+        return self.simulators[i].contact_force_n
+
+    def episode_statistics(self, i: int) -> list[dict[str, float]]:
+        """EN 50318/50367 statistics of copy ``i``'s pass so far per pantograph, with its RMS actuator force."""
+        sim = self.simulators[i]
+        stats = sim.result().statistics()
+        effort_sq = self._env_states[i][5]
+        for p, s in enumerate(stats):
+            s["rms_actuator_n"] = float(np.sqrt(effort_sq[p] / max(sim.step_index, 1)))
+        return stats

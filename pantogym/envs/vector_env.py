@@ -1,0 +1,151 @@
+"""Native Gymnasium vector environment: N copies of one plant stepped by one numba call on threads."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .pantograph_env import PantographEnv, check_actions, step_result
+
+__all__ = ["PantographVectorEnv"]
+
+
+class PantographVectorEnv(VectorEnv):
+    """``num_envs`` copies of :class:`PantographEnv` with the same arguments, stepped together.
+
+    Reached as ``gym.make_vec("pantogym/Pantograph-v0", num_envs=N,
+    vectorization_mode="vector_entry_point")`` (also ``DualPantograph-v0``); keyword arguments are
+    those of :class:`PantographEnv`, plus:
+
+    * ``autoreset_mode``: ``"next_step"`` (default, Gymnasium's default: the step after an episode's
+      end resets that copy and returns its first observation with reward 0) or ``"same_step"`` (the
+      copy resets within the step that ended it; ``info["final_obs"]`` and ``info["final_info"]``
+      hold what the ended episode returned), declared in ``metadata["autoreset_mode"]``;
+    * ``threads``: spread the copies over numba's threads (default True; ``NUMBA_NUM_THREADS`` caps
+      them). Results do not depend on it.
+
+    Step for step it returns what N single environments would, seeded ``seed + i`` (as
+    ``SyncVectorEnv``): each copy draws its sensor noise from its own generator. ``reset`` takes an
+    int seed, a list of seeds (None entries keep that copy's generator) and
+    ``options={"reset_mask": mask}``. Infos are Gymnasium's vector infos (array per key with a
+    ``_key`` mask). The randomised environment redraws its plant at every reset and has no native
+    vector form; use ``vectorization_mode="sync"`` or ``"async"`` for it.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, *, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, threads: bool = True, **kwargs):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        modes = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            mode = None
+        if mode not in modes:
+            raise ValueError(f"autoreset_mode must be one of {[m.value for m in modes]}, got {autoreset_mode!r}")
+        if kwargs.get("render_mode") is not None:
+            raise ValueError("the vector environment does not render; render a single environment (render_mode='rgb_array')")
+        self.autoreset_mode = mode
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.threads = bool(threads)
+        self.num_envs = int(num_envs)
+        self.template = PantographEnv(**kwargs)  # validates the arguments; its simulator is copy 0's
+        simulators = [self.template.simulator] + [self.template._new_simulator() for _ in range(self.num_envs - 1)]
+        self._batch = self.template._new_batch(simulators)
+        self.single_action_space = self.template.action_space
+        self.single_observation_space = self.template.observation_space
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._generators: list[np.random.Generator | None] = [None] * self.num_envs
+        self._needs_reset = np.ones(self.num_envs, dtype=np.bool_)  # before the first reset: every copy
+        self._observations = np.zeros((self.num_envs, self._batch.observation_size), dtype=np.float32)
+        self._started = False
+
+    def _generator(self, i: int) -> np.random.Generator:
+        if self._generators[i] is None:
+            self._generators[i], _ = seeding.np_random()
+        return self._generators[i]
+
+    def _noise(self, i: int) -> np.ndarray:
+        sigma = self.template.sensor_noise_n
+        n_p = self._batch.n_pantographs
+        return self._generator(i).normal(0.0, sigma, n_p) if sigma > 0 else np.zeros(n_p)
+
+    def _reset_copy(self, i: int) -> np.ndarray:
+        obs = self._batch.reset_copy(i, self._noise(i))
+        self._observations[i] = obs
+        self._needs_reset[i] = False
+        return obs
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds: list[int | None] = [int(seed) + i for i in range(self.num_envs)]
+        elif seed is None:
+            seeds = [None] * self.num_envs
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed must be an int, None or a list of {self.num_envs} seeds, got {len(seeds)}")
+        options = dict(options or {})
+        mask = np.asarray(options.pop("reset_mask", np.ones(self.num_envs, dtype=np.bool_)))
+        if options:
+            raise ValueError(f"unknown reset options {sorted(options)}; the only one is 'reset_mask'")
+        if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
+            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}")
+        if not self._started and not mask.all():
+            raise ValueError("the first reset must reset every copy")
+        for i in np.flatnonzero(mask):
+            if seeds[i] is not None:
+                self._generators[i], _ = seeding.np_random(seeds[i])
+            self._reset_copy(i)
+        self._started = True
+        return self._observations.copy(), {}
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        actions = check_actions(actions, self.action_space.shape)
+        n = self.num_envs
+        active = ~self._needs_reset
+        noise = np.zeros((n, self._batch.n_pantographs))
+        for i in np.flatnonzero(active):
+            noise[i] = self._noise(i)
+        obs, terms = self._batch.step(actions, noise, threads=self.threads, active=active)
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=np.bool_)
+        truncated = np.zeros(n, dtype=np.bool_)
+        infos: dict[str, Any] = {}
+        if active.any():  # keys as SyncVectorEnv has them: present when a copy stepped, masked per copy
+            for key, column in (("reward_force", 0), ("reward_loss", 1), ("reward_effort", 2)):
+                infos[key] = np.where(active, terms[:, column], 0.0)
+                infos[f"_{key}"] = active.copy()
+            for key, values in (("contact_force_n", self._batch.contact_force_n), ("actuator_force_n", self._batch.actuator_force_n)):
+                infos[key] = np.stack([values(i) if active[i] else np.zeros(self._batch.n_pantographs) for i in range(n)])
+                infos[f"_{key}"] = active.copy()
+        for i in range(n):
+            if not active[i]:  # next-step autoreset: this step starts the copy's next episode
+                obs[i] = self._reset_copy(i)
+                continue
+            rewards[i], terminated[i], truncated[i], info = step_result(self._batch, i, terms[i])
+            if "statistics" in info:
+                infos = self._add_info(infos, {"statistics": info["statistics"]}, i)
+            if terminated[i] or truncated[i]:
+                if self.autoreset_mode == AutoresetMode.SAME_STEP:
+                    infos = self._add_info(infos, {"final_obs": obs[i].copy(), "final_info": info}, i)
+                    obs[i] = self._reset_copy(i)
+                else:
+                    self._needs_reset[i] = True
+        self._observations = obs
+        return obs.copy(), rewards, terminated, truncated, infos
+
+    def episode_statistics(self, i: int) -> list[dict[str, float]]:
+        """EN 50318/50367 statistics of copy ``i``'s pass so far, per pantograph, with the RMS actuator force."""
+        return self._batch.episode_statistics(i)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self.template.close()

@@ -1,0 +1,193 @@
+"""The environments' control step in numba: actuator, physics, filters, reward terms, observation.
+
+One call advances a batch of copies of one plant by one control period each, on threads across
+the copies (or serially). Each copy is one tuple in a numba typed list (see
+:class:`pantogym.envs.batch.ControlBatch`):
+
+    (env_state, sim_state, sim_work, records, diagnostics)
+
+``env_state`` = (actuator force (n_p,), delay queue (n_delay, n_p), queue index (1,), reward
+filter state (n_p, n_sections, 2), sensor filter state (n_p,), sum of squared actuator forces
+(n_p,)); ``sim_state``, ``sim_work``, ``records`` and ``diagnostics`` are the simulator's own
+arrays (:meth:`pantogym.simulator.Simulator.kernel_arrays`), so the simulator object sees every
+step. The plant's parameters (``sim_params``) and the environment's (``env_params``) are shared.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+from numba.extending import overload
+
+from .exact import advance_exact
+from .modal import advance_modal
+from .signals import actuator_response, filter_contact_forces
+
+# env_params[1], the float scalars
+P_ACTUATOR_DECAY = 0  # first-order lag factor per physics step
+P_ACTUATOR_MAX_CHANGE_N = 1  # rate limit times the physics step
+P_FORCE_LIMIT_N = 2
+P_SENSOR_DECAY = 3  # first-order sensor low-pass factor per physics step
+P_FORCE_REFERENCE_N = 4
+P_LOSS_WEIGHT = 5
+P_EFFORT_WEIGHT = 6
+P_SPEED_M_PER_S = 7
+P_DT_S = 8
+P_FAILURE_HEIGHT_M = 9
+N_FLOAT_PARAMS = 10
+# env_params[2], the integer scalars
+P_ACTUATED_MASS = 0  # index of the mass the actuator pushes
+P_FILTERED_REWARD = 1  # 1: the reward sees the 20 Hz low-passed force, 0: the raw force
+P_FULL_STATE = 2  # 1: the observation holds the whole state after the measured block
+N_INT_PARAMS = 3
+# the simulator state's fixed slots (same in both kernels' argument lists)
+SIM_INT_STATE, SIM_Z, SIM_ZV, SIM_FORCE = 8, 9, 10, 12
+N_MEASURED = 9  # measured entries per controlled pantograph, before the preview
+
+
+def _advance(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics):  # pragma: no cover - typing stub
+    raise NotImplementedError
+
+
+@overload(_advance)
+def _advance_overload(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics):
+    """The simulator's kernel, chosen while typing: the modal one keeps two work arrays, the exact one."""
+    if len(sim_work) == 2:
+
+        def modal(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics):
+            return advance_modal(n_steps, forces, *sim_state, *sim_params, *sim_work, *out, diagnostics)
+
+        return modal
+
+    def exact(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics):
+        return advance_exact(n_steps, forces, *sim_state, *sim_params, *sim_work, *out, diagnostics)
+
+    return exact
+
+
+@njit(cache=True)
+def observe(env_state, sim_state, env_params, noise_n, obs):
+    """Write one copy's observation into ``obs`` (float32; layout in pantogym.envs.pantograph_env).
+
+    ``env_params`` = (controlled (n_c,), floats, ints, supports (n_s,), scales (9,), start_x (n_p,),
+    preview distances (n_v,), table x (n_t,), table height (n_t,), table elasticity (n_t,), reward
+    filter sections (n_sections, 6)). ``noise_n`` (n_p,) is the sensor noise drawn for this
+    observation.
+    """
+    controlled, floats, ints, supports, scales, start_x, preview, table_x, table_height, table_elasticity, _ = env_params
+    actuator_force, _, _, _, sensor_state, _ = env_state
+    z, zv = sim_state[SIM_Z], sim_state[SIM_ZV]
+    head = z.shape[1] - 1
+    actuated = ints[P_ACTUATED_MASS]
+    time_s = sim_state[SIM_INT_STATE][0] * floats[P_DT_S]
+    speed = floats[P_SPEED_M_PER_S]
+    n_s = supports.shape[0]
+    block = N_MEASURED + 2 * preview.shape[0]
+    for c in range(controlled.shape[0]):
+        p = controlled[c]
+        x = start_x[p] + speed * time_s
+        span = min(max(np.searchsorted(supports, x, side="right") - 1, 0), n_s - 2)
+        phase = 2.0 * math.pi * (x - supports[span]) / (supports[span + 1] - supports[span])
+        o = c * block
+        obs[o + 0] = z[p, head] / scales[0]
+        obs[o + 1] = zv[p, head] / scales[1]
+        obs[o + 2] = z[p, actuated] / scales[2]
+        obs[o + 3] = zv[p, actuated] / scales[3]
+        obs[o + 4] = (sensor_state[p] + noise_n[p]) / floats[P_FORCE_REFERENCE_N] / scales[4]
+        obs[o + 5] = actuator_force[p] / floats[P_FORCE_LIMIT_N] / scales[5]
+        obs[o + 6] = speed / scales[6]
+        obs[o + 7] = math.sin(phase) / scales[7]
+        obs[o + 8] = math.cos(phase) / scales[8]
+        for v in range(preview.shape[0]):
+            ahead = x + preview[v]
+            obs[o + N_MEASURED + 2 * v] = np.interp(ahead, table_x, table_height) / scales[0]
+            obs[o + N_MEASURED + 2 * v + 1] = np.interp(ahead, table_x, table_elasticity)
+    if ints[P_FULL_STATE] == 1:
+        o = controlled.shape[0] * block
+        for p in range(z.shape[0]):
+            for m in range(z.shape[1]):
+                obs[o] = z[p, m] / scales[0]
+                obs[o + 1] = zv[p, m] / scales[1]
+                o += 2
+        u, q2 = sim_state[0], sim_state[2]
+        rate = 2.0 / floats[P_DT_S]  # q2 = (2 / dt) u + v (pantogym.kernels.common.newmark_advance)
+        for j in range(u.shape[0]):
+            obs[o + j] = u[j] / scales[0]
+            obs[o + u.shape[0] + j] = (q2[j] - rate * u[j]) / scales[1]
+
+
+@njit(cache=True)
+def _control_step_one(n_sub, action, noise_n, copy, sim_params, env_params, obs, terms):
+    env_state, sim_state, sim_work, records, diagnostics = copy
+    actuator_force, queue, queue_index, reward_state, sensor_state, effort_sq = env_state
+    controlled, floats, ints = env_params[0], env_params[1], env_params[2]
+    n_p = actuator_force.shape[0]
+    limit = floats[P_FORCE_LIMIT_N]
+    command = np.zeros(n_p)
+    for c in range(controlled.shape[0]):
+        command[controlled[c]] = action[c] * limit
+    if queue.shape[0] > 0:  # transport delay of whole control periods
+        slot = queue_index[0]
+        target = queue[slot].copy()
+        queue[slot] = command
+        queue_index[0] = (slot + 1) % queue.shape[0]
+    else:
+        target = command
+    forces = np.empty((n_sub, n_p))
+    actuator_response(actuator_force, target, floats[P_ACTUATOR_DECAY], floats[P_ACTUATOR_MAX_CHANGE_N], limit, forces)
+    for k in range(n_sub):
+        for p in range(n_p):
+            effort_sq[p] += forces[k, p] * forces[k, p]
+    start = sim_state[SIM_INT_STATE][0]
+    out = (records[0][:, start : start + n_sub], records[1][:, start : start + n_sub], records[2][:, start : start + n_sub])
+    status = _advance(n_sub, forces, sim_state, sim_params, sim_work, out, diagnostics)
+    raw = out[0]
+    filtered = np.empty((n_p, n_sub))
+    filter_contact_forces(raw, env_params[10], reward_state, sensor_state, floats[P_SENSOR_DECAY], filtered)
+    seen = filtered if ints[P_FILTERED_REWARD] == 1 else raw
+    reference = floats[P_FORCE_REFERENCE_N]
+    force_sum = 0.0
+    lost = 0
+    for p in range(n_p):
+        for k in range(n_sub):
+            e = (seen[p, k] - reference) / reference
+            force_sum += e * e
+            if raw[p, k] <= 0.0:
+                lost += 1
+    effort = 0.0
+    for c in range(action.shape[0]):
+        effort += action[c] * action[c]
+    terms[0] = -force_sum / (n_p * n_sub)
+    terms[1] = -floats[P_LOSS_WEIGHT] * lost / (n_p * n_sub)
+    terms[2] = -floats[P_EFFORT_WEIGHT] * effort / action.shape[0]
+    z = sim_state[SIM_Z]
+    failed = 0.0
+    for p in range(n_p):
+        if abs(z[p, z.shape[1] - 1]) > floats[P_FAILURE_HEIGHT_M]:
+            failed = 1.0
+    terms[3] = failed
+    observe(env_state, sim_state, env_params, noise_n, obs)
+    return status
+
+
+@njit(cache=True, parallel=True)
+def control_step(threads, n_sub, active, actions, noise_n, copies, sim_params, env_params, obs, terms, status):
+    """Advance every copy where ``active`` (n,) is true by one control period of ``n_sub`` physics steps.
+
+    ``actions`` (n, n_c): clipped commands as fractions of the force limit; ``noise_n`` (n, n_p):
+    sensor noise for the new observations; out: ``obs`` (n, n_obs) float32, ``terms`` (n, 4) =
+    (force term, loss term, effort term, 1 if a head left the wire), ``status`` (n,) STATUS_*.
+    ``threads``: spread the copies over numba's threads (else one after the other, same results).
+    """
+    n = len(copies)
+    if threads:
+        for i in prange(n):
+            if active[i]:
+                copy = copies[np.int64(i)]  # prange counts in uint64; the typed list wants a signed index
+                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copy, sim_params, env_params, obs[i], terms[i])
+    else:
+        for i in range(n):
+            if active[i]:
+                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copies[i], sim_params, env_params, obs[i], terms[i])
