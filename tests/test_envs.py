@@ -106,15 +106,16 @@ def test_bad_keyword_arguments_give_clear_errors(kwargs, error, match):
         gym.make("pantogym/Pantograph-v0", **kwargs)
 
 
-def test_pickled_env_continues_identically():
-    env = gym.make("pantogym/Pantograph-v0").unwrapped
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_pickled_env_continues_identically(env_id):
+    env = gym.make(env_id).unwrapped
     env.reset(seed=4)
     for _ in range(10):
-        env.step(np.array([0.3], dtype=np.float32))
+        env.step(np.full(env.action_space.shape, 0.3, dtype=np.float32))
     copy = pickle.loads(pickle.dumps(env))
     for _ in range(10):
-        a = env.step(np.array([-0.2], dtype=np.float32))
-        b = copy.step(np.array([-0.2], dtype=np.float32))
+        a = env.step(np.full(env.action_space.shape, -0.2, dtype=np.float32))
+        b = copy.step(np.full(env.action_space.shape, -0.2, dtype=np.float32))
         np.testing.assert_array_equal(a[0], b[0])
         assert a[1] == b[1]
 

@@ -31,6 +31,20 @@ CATENARY_BANK = ((1.0, 1.0), (0.95, 1.0), (1.05, 1.0), (1.0, 2.0), (0.95, 2.0), 
 MAX_SPEED_OVER_WAVE_SPEED = 0.8
 
 
+@dataclasses.dataclass(frozen=True)
+class SineIrregularity:
+    """Contact-wire height error (m) as a sum of sines: amplitudes (m), wavelengths (m), phases (rad).
+    A class rather than a closure so that the simulator holding it pickles."""
+
+    amplitudes_m: np.ndarray
+    wavelengths_m: np.ndarray
+    phases_rad: np.ndarray
+
+    def __call__(self, x_m: np.ndarray) -> np.ndarray:
+        waves = zip(self.amplitudes_m, self.wavelengths_m, self.phases_rad)
+        return sum(a * np.sin(2.0 * np.pi * x_m / lam + ph) for a, lam, ph in waves)
+
+
 class RandomizedPantographEnv(PantographEnv):
     """:class:`PantographEnv` with the plant drawn from ``self.np_random`` at every reset.
 
@@ -102,10 +116,7 @@ class RandomizedPantographEnv(PantographEnv):
         amplitude = float(rng.uniform(*ranges["irregularity_amplitude_m"]))
         wavelengths = rng.uniform(5.0, 60.0, 3)
         phases = rng.uniform(0.0, 2.0 * math.pi, 3)
-        weights = rng.dirichlet(np.ones(3)) * amplitude
-
-        def irregularity(x: np.ndarray) -> np.ndarray:
-            return sum(w * np.sin(2.0 * np.pi * x / lam + ph) for w, lam, ph in zip(weights, wavelengths, phases))
+        irregularity = SineIrregularity(rng.dirichlet(np.ones(3)) * amplitude, wavelengths, phases)
 
         self.sensor_noise_n = float(rng.uniform(*ranges["sensor_noise_n"]))
         lag_scale = float(rng.uniform(*ranges["actuator_time_constant_scale"]))

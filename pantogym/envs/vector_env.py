@@ -41,13 +41,11 @@ class PantographVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, *, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, threads: bool = True, **kwargs):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        modes = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            mode = None
-        if mode not in modes:
-            raise ValueError(f"autoreset_mode must be one of {[m.value for m in modes]}, got {autoreset_mode!r}")
+        modes = {"nextstep": AutoresetMode.NEXT_STEP, "samestep": AutoresetMode.SAME_STEP}  # "next_step" or "NextStep" alike
+        key = autoreset_mode.value if isinstance(autoreset_mode, AutoresetMode) else str(autoreset_mode)
+        mode = modes.get(key.replace("_", "").lower())
+        if mode is None:
+            raise ValueError(f"autoreset_mode must be 'next_step' or 'same_step' (or an AutoresetMode of them), got {autoreset_mode!r}")
         if kwargs.get("render_mode") is not None:
             raise ValueError("the vector environment does not render; render a single environment (render_mode='rgb_array')")
         self.autoreset_mode = mode
@@ -119,27 +117,32 @@ class PantographVectorEnv(VectorEnv):
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=np.bool_)
         truncated = np.zeros(n, dtype=np.bool_)
-        infos: dict[str, Any] = {}
-        if active.any():  # keys as SyncVectorEnv has them: present when a copy stepped, masked per copy
-            for key, column in (("reward_force", 0), ("reward_loss", 1), ("reward_effort", 2)):
-                infos[key] = np.where(active, terms[:, column], 0.0)
-                infos[f"_{key}"] = active.copy()
-            for key, values in (("contact_force_n", self._batch.contact_force_n), ("actuator_force_n", self._batch.actuator_force_n)):
-                infos[key] = np.stack([values(i) if active[i] else np.zeros(self._batch.n_pantographs) for i in range(n)])
-                infos[f"_{key}"] = active.copy()
-        for i in range(n):
-            if not active[i]:  # next-step autoreset: this step starts the copy's next episode
-                obs[i] = self._reset_copy(i)
-                continue
+        ended_infos: dict[int, dict[str, Any]] = {}
+        for i in np.flatnonzero(active):
             rewards[i], terminated[i], truncated[i], info = step_result(self._batch, i, terms[i])
-            if "statistics" in info:
-                infos = self._add_info(infos, {"statistics": info["statistics"]}, i)
             if terminated[i] or truncated[i]:
-                if self.autoreset_mode == AutoresetMode.SAME_STEP:
-                    infos = self._add_info(infos, {"final_obs": obs[i].copy(), "final_info": info}, i)
-                    obs[i] = self._reset_copy(i)
-                else:
-                    self._needs_reset[i] = True
+                ended_infos[i] = info
+        same_step = self.autoreset_mode == AutoresetMode.SAME_STEP
+        # Infos as SyncVectorEnv builds them: a key is there when a copy reported it, masked per copy;
+        # a same-step reset replaces the ended copy's info by its reset's (empty) one.
+        reported = active & ~(terminated | truncated) if same_step else active
+        infos: dict[str, Any] = {}
+        if reported.any():
+            for key, column in (("reward_force", 0), ("reward_loss", 1), ("reward_effort", 2)):
+                infos[key] = np.where(reported, terms[:, column], 0.0)
+                infos[f"_{key}"] = reported.copy()
+            for key, values in (("contact_force_n", self._batch.contact_force_n), ("actuator_force_n", self._batch.actuator_force_n)):
+                infos[key] = np.stack([values(i) if reported[i] else np.zeros(self._batch.n_pantographs) for i in range(n)])
+                infos[f"_{key}"] = reported.copy()
+        for i, info in ended_infos.items():
+            if same_step:
+                infos = self._add_info(infos, {"final_obs": obs[i].copy(), "final_info": info}, i)
+                obs[i] = self._reset_copy(i)
+            else:
+                infos = self._add_info(infos, {"statistics": info["statistics"]}, i)
+                self._needs_reset[i] = True
+        for i in np.flatnonzero(~active):  # next-step autoreset: this step starts the copy's next episode
+            obs[i] = self._reset_copy(i)
         self._observations = obs
         return obs.copy(), rewards, terminated, truncated, infos
 
