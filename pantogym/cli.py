@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
@@ -213,21 +214,29 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _bench_envs(args: argparse.Namespace) -> int:
-    from .studies import bench_env
+    from .studies import bench_env, bench_vector_env
 
     cases = [("pantogym/Pantograph-v0", {}), ("pantogym/Pantograph-v0", {"catenary": "en50318-2002", "pantograph": "en50318-2002",
              "speed_kmh": 300.0}), ("pantogym/DualPantograph-v0", {})]  # fmt: skip
     rows = [bench_env(env_id, episodes=args.repeats, **kwargs) for env_id, kwargs in cases]
+    vector_rows = [bench_vector_env("pantogym/Pantograph-v0", n, episodes=args.repeats) for n in args.num_envs]
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(json.dumps({"single": rows, "vector": vector_rows}, indent=2))
         return 0
-    table = []
-    for r in rows:
+
+    def label(r: dict) -> str:
+        return r["env_id"] + "".join(f" {k}={v}" for k, v in r["kwargs"].items())
+
+    def rates(r: dict) -> str:
         rate = r["steps_per_s"]
-        label = r["env_id"] + "".join(f" {k}={v}" for k, v in r["kwargs"].items())
-        table.append([label, str(r["steps_per_episode"]), f"{rate['min']:.0f} / {rate['median']:.0f} / {rate['max']:.0f}"])
-    print(_table(["env", "steps per episode", "env steps/s min / median / max"], table))
-    print(f"\n{args.repeats} episodes each after a warm-up episode; random actions; one process.")
+        return f"{rate['min']:.0f} / {rate['median']:.0f} / {rate['max']:.0f}"
+
+    table = [[label(r), str(r["steps_per_episode"]), rates(r)] for r in rows]
+    print(_table(["single env", "steps per episode", "env steps/s min / median / max"], table))
+    print()
+    table = [[label(r), str(r["num_envs"]), str(r["threads"]), rates(r)] for r in vector_rows]
+    print(_table(["native vector env", "copies", "threads", "aggregated env steps/s min / median / max"], table))
+    print(f"\n{args.repeats} episodes each after a warm-up episode; random actions; one process ({os.cpu_count()} cores here).")
     return 0
 
 
@@ -287,6 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="also time the exact model at this coarser step (default 7e-4 s: the largest within 2 %% of a fine run)",
     )
     p.add_argument("--env", action="store_true", help="time the Gymnasium environments instead (env steps per second)")
+    p.add_argument("--num-envs", type=int, nargs="+", default=[1, 8, 64], help="copies of the native vector env timed with --env")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_bench)
     return parser

@@ -224,3 +224,41 @@ def bench_env(env_id: str = "pantogym/Pantograph-v0", *, episodes: int = 3, **kw
         "steps_per_episode": n,
         "steps_per_s": {"min": min(rates), "median": pystats.median(rates), "max": max(rates)},
     }
+
+
+def bench_vector_env(
+    env_id: str = "pantogym/Pantograph-v0", num_envs: int = 8, *, episodes: int = 3, threads: bool = True, **kwargs
+) -> dict:
+    """Aggregated env steps per second of the native vector env over whole episodes of every copy
+    (random actions drawn beforehand); one warm-up episode first. Min/median/max over ``episodes``."""
+    import gymnasium as gym
+    import numba
+    import numpy as np
+
+    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", threads=threads, **kwargs)
+    rng = np.random.default_rng(0)
+    steps = env.unwrapped.template.simulator.n_steps_total // env.unwrapped.template.substeps
+
+    def episode(seed: int) -> float:
+        env.reset(seed=seed)
+        actions = rng.uniform(-1.0, 1.0, (steps, *env.action_space.shape))
+        t0 = time.perf_counter()
+        for action in actions:
+            _, _, terminated, truncated, _ = env.step(action)
+        wall = time.perf_counter() - t0
+        if not np.all(terminated | truncated):
+            raise RuntimeError(f"the copies did not end after {steps} steps")
+        return steps * num_envs / wall
+
+    episode(0)
+    rates = [episode(k + 1) for k in range(episodes)]
+    env.close()
+    return {
+        "env_id": env_id,
+        "kwargs": kwargs,
+        "num_envs": num_envs,
+        "threads": numba.get_num_threads() if threads and num_envs > 1 else 1,
+        "episodes": episodes,
+        "steps_per_episode": steps,
+        "steps_per_s": {"min": min(rates), "median": pystats.median(rates), "max": max(rates)},
+    }

@@ -124,7 +124,7 @@ class ControlBatch:
                 np.zeros((self.n_pantographs, self.reward_sos.shape[0], 2)), np.zeros(self.n_pantographs), np.zeros(self.n_pantographs),
             )  # fmt: skip
             self._env_states.append(env_state)
-            self._copies.append((env_state, state, work, records, diagnostics))
+            self._copies.append((env_state, state, work, records, diagnostics, self.sim_params, self.env_params))
         self._status = np.zeros(self.n_copies, dtype=np.int64)
 
     def reset_copy(self, i: int, noise_n: np.ndarray, *, restart_simulator: bool = True) -> np.ndarray:
@@ -161,7 +161,7 @@ class ControlBatch:
         self._status[:] = STATUS_OK
         threads = threads and self.n_copies > 1  # one copy: no thread launch
         control.control_step(
-            threads, self.substeps, active, actions, noise_n, self._copies, self.sim_params, self.env_params, obs, terms, self._status
+            threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, self._status
         )
         bad = np.flatnonzero(self._status != STATUS_OK)
         if len(bad):

@@ -4,13 +4,15 @@ One call advances a batch of copies of one plant by one control period each, on 
 the copies (or serially). Each copy is one tuple in a numba typed list (see
 :class:`pantogym.envs.batch.ControlBatch`):
 
-    (env_state, sim_state, sim_work, records, diagnostics)
+    (env_state, sim_state, sim_work, records, diagnostics, sim_params, env_params)
 
 ``env_state`` = (actuator force (n_p,), delay queue (n_delay, n_p), queue index (1,), reward
 filter state (n_p, n_sections, 2), sensor filter state (n_p,), sum of squared actuator forces
 (n_p,)); ``sim_state``, ``sim_work``, ``records`` and ``diagnostics`` are the simulator's own
 arrays (:meth:`pantogym.simulator.Simulator.kernel_arrays`), so the simulator object sees every
-step. The plant's parameters (``sim_params``) and the environment's (``env_params``) are shared.
+step. The plant's parameters (``sim_params``) and the environment's (``env_params``) are the same
+arrays in every copy; they travel inside the typed list because unboxing a tuple of some fifty
+arrays at every call would cost about as much as a physics step.
 """
 
 from __future__ import annotations
@@ -119,8 +121,8 @@ def observe(env_state, sim_state, env_params, noise_n, obs):
 
 
 @njit(cache=True)
-def _control_step_one(n_sub, action, noise_n, copy, sim_params, env_params, obs, terms):
-    env_state, sim_state, sim_work, records, diagnostics = copy
+def _control_step_one(n_sub, action, noise_n, copy, obs, terms):
+    env_state, sim_state, sim_work, records, diagnostics, sim_params, env_params = copy
     actuator_force, queue, queue_index, reward_state, sensor_state, effort_sq = env_state
     controlled, floats, ints = env_params[0], env_params[1], env_params[2]
     n_p = actuator_force.shape[0]
@@ -173,7 +175,7 @@ def _control_step_one(n_sub, action, noise_n, copy, sim_params, env_params, obs,
 
 
 @njit(cache=True, parallel=True)
-def control_step(threads, n_sub, active, actions, noise_n, copies, sim_params, env_params, obs, terms, status):
+def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, status):
     """Advance every copy where ``active`` (n,) is true by one control period of ``n_sub`` physics steps.
 
     ``actions`` (n, n_c): clipped commands as fractions of the force limit; ``noise_n`` (n, n_p):
@@ -186,8 +188,8 @@ def control_step(threads, n_sub, active, actions, noise_n, copies, sim_params, e
         for i in prange(n):
             if active[i]:
                 copy = copies[np.int64(i)]  # prange counts in uint64; the typed list wants a signed index
-                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copy, sim_params, env_params, obs[i], terms[i])
+                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copy, obs[i], terms[i])
     else:
         for i in range(n):
             if active[i]:
-                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copies[i], sim_params, env_params, obs[i], terms[i])
+                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copies[i], obs[i], terms[i])
