@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.signal
@@ -20,7 +21,7 @@ from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK
 from ..metrics import MEASUREMENT_BAND_HZ
 from ..simulator import SimulationError, Simulator
 
-__all__ = ["ControlBatch", "OBSERVATION_PER_PANTOGRAPH", "FAILURE_HEIGHT_M", "PREVIEW_ELASTICITY_STEP_M"]
+__all__ = ["ControlBatch", "StepReport", "OBSERVATION_PER_PANTOGRAPH", "FAILURE_HEIGHT_M", "PREVIEW_ELASTICITY_STEP_M"]
 
 # (name, unit, scale): observation entry = value / scale; one block per controlled pantograph.
 OBSERVATION_PER_PANTOGRAPH = (
@@ -36,6 +37,29 @@ OBSERVATION_PER_PANTOGRAPH = (
 )
 FAILURE_HEIGHT_M = 0.5
 PREVIEW_ELASTICITY_STEP_M = 0.5  # grid of the preview's elasticity table [A: droppers lie >= 4 m apart]
+
+
+class StepReport(NamedTuple):
+    """What one control period gave, one row per copy (see :meth:`ControlBatch.step`)."""
+
+    obs: np.ndarray  # (n, n_obs) float32
+    reward: np.ndarray  # (n,): force + loss + effort terms
+    reward_terms: np.ndarray  # (n, 3): force, loss and effort terms
+    terminated: np.ndarray  # (n,) bool: a head left the wire
+    truncated: np.ndarray  # (n,) bool: the end of the pass, not terminated
+    contact_force_n: np.ndarray  # (n, n_p): raw contact force at the last physics step
+    actuator_force_n: np.ndarray  # (n, n_p)
+
+    def info(self, i: int) -> dict[str, Any]:
+        """The single environment's ``info`` of copy ``i`` (without the end-of-episode statistics)."""
+        force, loss, effort = (float(t) for t in self.reward_terms[i])
+        return {
+            "reward_force": force,
+            "reward_loss": loss,
+            "reward_effort": effort,
+            "contact_force_n": self.contact_force_n[i].copy(),
+            "actuator_force_n": self.actuator_force_n[i].copy(),
+        }
 
 
 class ControlBatch:
@@ -145,30 +169,29 @@ class ControlBatch:
         control.observe(self._env_states[i], self._copies[i][1], self.env_params, np.ascontiguousarray(noise_n, dtype=float), obs)
         return obs
 
-    def step(
-        self, actions: np.ndarray, noise_n: np.ndarray, *, threads: bool, active: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def step(self, actions: np.ndarray, noise_n: np.ndarray, *, threads: bool, active: np.ndarray | None = None) -> StepReport:
         """One control period for every copy (or those where ``active``): ``actions`` (n, n_c)
-        clipped fractions of the force limit, ``noise_n`` (n, n_p). Returns (observations (n, n_obs)
-        float32, terms (n, 4): force, loss and effort reward terms and 1.0 where a head left the
-        wire); rows of inactive copies are left unset."""
+        clipped fractions of the force limit, ``noise_n`` (n, n_p). Rows of inactive copies are zeros."""
         active = np.ones(self.n_copies, dtype=np.bool_) if active is None else active
         for i in np.flatnonzero(active):
             if self.simulators[i].steps_left < self.substeps:
                 raise SimulationError(f"copy {i} reached the end of its pass; reset it before stepping")
         obs = np.zeros((self.n_copies, self.observation_size), dtype=np.float32)
         terms = np.zeros((self.n_copies, 4))
+        forces = np.zeros((self.n_copies, 2, self.n_pantographs))
         self._status[:] = STATUS_OK
         threads = threads and self.n_copies > 1  # one copy: no thread launch
-        control.control_step(
-            threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, self._status
-        )
+        control.control_step(threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, forces, self._status)
         bad = np.flatnonzero(self._status != STATUS_OK)
         if len(bad):
             i = int(bad[0])
             what = "a non-finite state" if self._status[i] == STATUS_NOT_FINITE else "a system that is not positive definite"
             raise SimulationError(f"copy {i}: the simulation reached {what} at t = {self.simulators[i].time_s:.4f} s")
-        return obs, terms
+        terminated = active & (terms[:, 3] > 0.0)
+        steps_left = np.array([s.steps_left for s in self.simulators])
+        truncated = active & (steps_left < self.substeps) & ~terminated
+        reward = np.where(active, terms[:, 0] + terms[:, 1] + terms[:, 2], 0.0)
+        return StepReport(obs, reward, terms[:, :3], terminated, truncated, forces[:, 0], forces[:, 1])
 
     def env_state(self, i: int) -> tuple[np.ndarray, ...]:
         """Copy ``i``'s actuator, sensor and reward-filter arrays (live; see pantogym.kernels.control)."""

@@ -225,8 +225,12 @@ class PantographEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         action = check_actions(action, self.action_space.shape)
-        obs, terms = self._batch.step(action[None], self.sensor_noise()[None], threads=False)
-        return (obs[0], *step_result(self._batch, 0, terms[0]))
+        report = self._batch.step(action[None], self.sensor_noise()[None], threads=False)
+        info = report.info(0)
+        terminated, truncated = bool(report.terminated[0]), bool(report.truncated[0])
+        if terminated or truncated:
+            info["statistics"] = self.episode_statistics()
+        return report.obs[0], float(report.reward[0]), terminated, truncated, info
 
     def episode_statistics(self) -> list[dict[str, float]]:
         """EN 50318/50367 statistics of the pass so far per pantograph, with the RMS actuator force."""
@@ -252,20 +256,3 @@ class PantographEnv(gym.Env):
         self._batch = self._new_batch([self._sim])
         for target, value in zip(self._batch.env_state(0), env_state, strict=True):
             target[...] = value
-
-
-def step_result(batch: ControlBatch, i: int, terms: np.ndarray) -> tuple[float, bool, bool, dict[str, Any]]:
-    """(reward, terminated, truncated, info) of copy ``i`` after a step, from its reward terms."""
-    force_term, loss_term, effort_term, failed = (float(t) for t in terms)
-    terminated = failed > 0.0
-    truncated = batch.steps_left(i) < batch.substeps and not terminated
-    info: dict[str, Any] = {
-        "reward_force": force_term,
-        "reward_loss": loss_term,
-        "reward_effort": effort_term,
-        "contact_force_n": batch.contact_force_n(i),
-        "actuator_force_n": batch.actuator_force_n(i),
-    }
-    if terminated or truncated:
-        info["statistics"] = batch.episode_statistics(i)
-    return force_term + loss_term + effort_term, terminated, truncated, info

@@ -9,7 +9,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .pantograph_env import PantographEnv, check_actions, step_result
+from .pantograph_env import PantographEnv, check_actions
 
 __all__ = ["PantographVectorEnv"]
 
@@ -113,38 +113,34 @@ class PantographVectorEnv(VectorEnv):
         noise = np.zeros((n, self._batch.n_pantographs))
         for i in np.flatnonzero(active):
             noise[i] = self._noise(i)
-        obs, terms = self._batch.step(actions, noise, threads=self.threads, active=active)
-        rewards = np.zeros(n)
-        terminated = np.zeros(n, dtype=np.bool_)
-        truncated = np.zeros(n, dtype=np.bool_)
-        ended_infos: dict[int, dict[str, Any]] = {}
-        for i in np.flatnonzero(active):
-            rewards[i], terminated[i], truncated[i], info = step_result(self._batch, i, terms[i])
-            if terminated[i] or truncated[i]:
-                ended_infos[i] = info
+        report = self._batch.step(actions, noise, threads=self.threads, active=active)
+        obs, terminated, truncated = report.obs, report.terminated, report.truncated
+        ended = terminated | truncated
         same_step = self.autoreset_mode == AutoresetMode.SAME_STEP
         # Infos as SyncVectorEnv builds them: a key is there when a copy reported it, masked per copy;
         # a same-step reset replaces the ended copy's info by its reset's (empty) one.
-        reported = active & ~(terminated | truncated) if same_step else active
+        reported = active & ~ended if same_step else active
         infos: dict[str, Any] = {}
         if reported.any():
-            for key, column in (("reward_force", 0), ("reward_loss", 1), ("reward_effort", 2)):
-                infos[key] = np.where(reported, terms[:, column], 0.0)
+            values = {"reward_force": report.reward_terms[:, 0], "reward_loss": report.reward_terms[:, 1],
+                      "reward_effort": report.reward_terms[:, 2], "contact_force_n": report.contact_force_n,
+                      "actuator_force_n": report.actuator_force_n}  # fmt: skip
+            for key, value in values.items():
+                infos[key] = np.where(reported.reshape(-1, *[1] * (value.ndim - 1)), value, 0.0)
                 infos[f"_{key}"] = reported.copy()
-            for key, values in (("contact_force_n", self._batch.contact_force_n), ("actuator_force_n", self._batch.actuator_force_n)):
-                infos[key] = np.stack([values(i) if reported[i] else np.zeros(self._batch.n_pantographs) for i in range(n)])
-                infos[f"_{key}"] = reported.copy()
-        for i, info in ended_infos.items():
+        for i in np.flatnonzero(ended):
+            statistics = self._batch.episode_statistics(i)
             if same_step:
+                info = {**report.info(i), "statistics": statistics}
                 infos = self._add_info(infos, {"final_obs": obs[i].copy(), "final_info": info}, i)
                 obs[i] = self._reset_copy(i)
             else:
-                infos = self._add_info(infos, {"statistics": info["statistics"]}, i)
+                infos = self._add_info(infos, {"statistics": statistics}, i)
                 self._needs_reset[i] = True
         for i in np.flatnonzero(~active):  # next-step autoreset: this step starts the copy's next episode
             obs[i] = self._reset_copy(i)
         self._observations = obs
-        return obs.copy(), rewards, terminated, truncated, infos
+        return obs.copy(), report.reward, terminated, truncated, infos
 
     def episode_statistics(self, i: int) -> list[dict[str, float]]:
         """EN 50318/50367 statistics of copy ``i``'s pass so far, per pantograph, with the RMS actuator force."""

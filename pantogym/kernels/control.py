@@ -121,7 +121,7 @@ def observe(env_state, sim_state, env_params, noise_n, obs):
 
 
 @njit(cache=True)
-def _control_step_one(n_sub, action, noise_n, copy, obs, terms):
+def _control_step_one(n_sub, action, noise_n, copy, obs, terms, forces_out):
     env_state, sim_state, sim_work, records, diagnostics, sim_params, env_params = copy
     actuator_force, queue, queue_index, reward_state, sensor_state, effort_sq = env_state
     controlled, floats, ints = env_params[0], env_params[1], env_params[2]
@@ -170,17 +170,21 @@ def _control_step_one(n_sub, action, noise_n, copy, obs, terms):
         if abs(z[p, z.shape[1] - 1]) > floats[P_FAILURE_HEIGHT_M]:
             failed = 1.0
     terms[3] = failed
+    for p in range(n_p):
+        forces_out[0, p] = sim_state[SIM_FORCE][p]
+        forces_out[1, p] = actuator_force[p]
     observe(env_state, sim_state, env_params, noise_n, obs)
     return status
 
 
 @njit(cache=True, parallel=True)
-def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, status):
+def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, forces_out, status):
     """Advance every copy where ``active`` (n,) is true by one control period of ``n_sub`` physics steps.
 
     ``actions`` (n, n_c): clipped commands as fractions of the force limit; ``noise_n`` (n, n_p):
     sensor noise for the new observations; out: ``obs`` (n, n_obs) float32, ``terms`` (n, 4) =
-    (force term, loss term, effort term, 1 if a head left the wire), ``status`` (n,) STATUS_*.
+    (force term, loss term, effort term, 1 if a head left the wire), ``forces_out`` (n, 2, n_p) =
+    (raw contact force at the last physics step, actuator force) in N, ``status`` (n,) STATUS_*.
     ``threads``: spread the copies over numba's threads (else one after the other, same results).
     """
     n = len(copies)
@@ -188,8 +192,8 @@ def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, s
         for i in prange(n):
             if active[i]:
                 copy = copies[np.int64(i)]  # prange counts in uint64; the typed list wants a signed index
-                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copy, obs[i], terms[i])
+                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copy, obs[i], terms[i], forces_out[i])
     else:
         for i in range(n):
             if active[i]:
-                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copies[i], obs[i], terms[i])
+                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copies[i], obs[i], terms[i], forces_out[i])
