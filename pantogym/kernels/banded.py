@@ -67,6 +67,39 @@ def _solve_bandwidth_2(factor, rhs, out, rows):
 
 
 @njit(cache=True)
+def _solve_bandwidth_5(factor, rhs, out, rows):
+    # Half bandwidth 5 (catenaries with bending stiffness: two DOFs per node), as the
+    # bandwidth-2 solve: the first and last five rows through the general loops, the rest with
+    # the recurrence's last five values in registers and the newest one subtracted last, so
+    # the loop-carried chain is one multiply and one subtraction long.
+    n = factor.shape[1]
+    d, f1, f2, f3, f4, f5 = factor[0], factor[1], factor[2], factor[3], factor[4], factor[5]
+    for r in range(rows):
+        b = rhs[r]
+        x = out[r]
+        for j in range(5):
+            s = b[j]
+            for k in range(1, j + 1):
+                s -= factor[k, j - k] * x[j - k]
+            x[j] = s
+        y5, y4, y3, y2, y1 = x[0], x[1], x[2], x[3], x[4]
+        for j in range(5, n):
+            y = b[j] - f5[j - 5] * y5 - f4[j - 4] * y4 - f3[j - 3] * y3 - f2[j - 2] * y2 - f1[j - 1] * y1
+            x[j] = y
+            y5, y4, y3, y2, y1 = y4, y3, y2, y1, y
+        for j in range(n - 1, n - 6, -1):
+            s = x[j] * d[j]
+            for k in range(1, n - j):
+                s -= factor[k, j] * x[j + k]
+            x[j] = s
+        x1, x2, x3, x4, x5 = x[n - 5], x[n - 4], x[n - 3], x[n - 2], x[n - 1]
+        for j in range(n - 6, -1, -1):
+            xj = x[j] * d[j] - f5[j] * x5 - f4[j] * x4 - f3[j] * x3 - f2[j] * x2 - f1[j] * x1
+            x[j] = xj
+            x5, x4, x3, x2, x1 = x4, x3, x2, x1, xj
+
+
+@njit(cache=True)
 def _solve_general(factor, rhs, out, rows):
     p = factor.shape[0] - 1
     n = factor.shape[1]
@@ -93,6 +126,8 @@ def band_ldl_solve_many(factor: np.ndarray, rhs: np.ndarray, out: np.ndarray) ->
     """
     if factor.shape[0] == 3 and factor.shape[1] >= 3:
         _solve_bandwidth_2(factor, rhs, out, rhs.shape[0])
+    elif factor.shape[0] == 6 and factor.shape[1] >= 10:
+        _solve_bandwidth_5(factor, rhs, out, rhs.shape[0])
     else:
         _solve_general(factor, rhs, out, rhs.shape[0])
 
