@@ -26,10 +26,15 @@ __all__ = [
     "en50367_target_mean_force_n",
     "en50367_checks",
     "STATISTIC_KEYS",
+    "FORCE_BANDS_HZ",
+    "band_shares",
 ]
 
 MEASUREMENT_BAND_HZ = 20.0
 STATISTIC_KEYS = ("fm", "sigma", "stat_max", "stat_min", "max", "min", "uplift_support_mm", "loss_pct")
+# Bands of the contact-force variance split: below and around the span-passing frequency, between,
+# and the dropper-passing band, up to the EN 50317 measurement band.
+FORCE_BANDS_HZ = ((0.0, 2.0), (2.0, 5.0), (5.0, 10.0), (10.0, 20.0))
 
 
 def lowpass(signal: np.ndarray, dt_s: float, cutoff_hz: float = MEASUREMENT_BAND_HZ) -> np.ndarray:
@@ -103,3 +108,28 @@ def en50367_checks(statistics: dict[str, float]) -> dict[str, bool]:
         "max <= 350 N": statistics["max"] <= 350.0,
         "uplift <= 120 mm": statistics["uplift_support_mm"] <= 120.0,
     }
+
+
+def band_shares(
+    dt_s: float,
+    position_m: np.ndarray,
+    contact_force_n: np.ndarray,
+    evaluation_range_m: tuple[float, float],
+    bands_hz: tuple[tuple[float, float], ...] = FORCE_BANDS_HZ,
+) -> list[float]:
+    """Share of the variance of the 20 Hz filtered contact force over the evaluation section in each
+    band (periodogram of the mean-free record; by Parseval the shares of all bands to Nyquist add
+    to 1, so these add to 1 less the little the filter leaves above 20 Hz)."""
+    filtered = lowpass(np.asarray(contact_force_n, dtype=float), dt_s)
+    start, end = evaluation_range_m
+    inside = (position_m >= start) & (position_m <= end)
+    if inside.sum() < 16:
+        count = int(inside.sum())
+        raise ValueError(f"the record has {count} samples in the evaluation section {evaluation_range_m} m; too few for a spectrum")
+    deviation = filtered[inside] - filtered[inside].mean()
+    power = np.abs(np.fft.rfft(deviation)) ** 2
+    frequency = np.fft.rfftfreq(len(deviation), dt_s)
+    total = power[1:].sum()
+    if total <= 0.0:
+        return [0.0 for _ in bands_hz]
+    return [float(power[(frequency >= low) & (frequency < high) & (frequency > 0)].sum() / total) for low, high in bands_hz]

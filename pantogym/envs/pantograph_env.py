@@ -154,8 +154,9 @@ class PantographEnv(gym.Env):
         self.sensor_noise_n = non_negative_number("sensor_noise_n", sensor_noise_n)
         self.preview_m = tuple(non_negative_number(f"preview_m[{i}]", d) for i, d in enumerate(preview_m))
         self.observation_mode = observation
+        self.sensor_bandwidth_hz = positive_number("sensor_bandwidth_hz", sensor_bandwidth_hz)
         self._batch_args = dict(
-            sensor_bandwidth_hz=positive_number("sensor_bandwidth_hz", sensor_bandwidth_hz),
+            sensor_bandwidth_hz=self.sensor_bandwidth_hz,
             loss_weight=non_negative_number("loss_weight", loss_weight),
             effort_weight=non_negative_number("effort_weight", effort_weight),
             filtered_reward=bool(filtered_reward),

@@ -1,0 +1,261 @@
+"""The controller comparison: tuning on training seeds, evaluation on evaluation seeds, the table.
+
+Every row is one (controller, catenary, speed, actuator, plant variant) on the full nonlinear
+simulator through the env. Tuning and learning runs use ``TRAINING_SEEDS`` only; every reported
+figure comes from ``EVALUATION_SEEDS`` (on ``Pantograph-v0`` a seed draws the sensor noise).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .config import load_actuator, load_catenary
+from .controllers.base import Controller, Measurements, PassiveController, PlantInfo, pantograph_states
+from .controllers.design import DesignModel, design_model
+from .controllers.feedforward import AUTHORITY_GAIN_RATIO, authority_harmonics, learn_span_feedforward
+from .controllers.lqr import LQGController, LQRController, OperatingPoint, ScheduledLQRController
+from .controllers.pid import PIDController, PIDGains
+from .metrics import FORCE_BANDS_HZ, band_shares
+
+__all__ = [
+    "TRAINING_SEEDS", "EVALUATION_SEEDS", "CONTROLLERS", "EpisodeResult", "run_episode", "operating_point", "tune_pid",
+    "effective_bandwidth_hz", "compare_case",
+]  # fmt: skip
+
+TRAINING_SEEDS = tuple(range(0, 100))
+EVALUATION_SEEDS = tuple(range(1000, 1100))
+CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "feedforward", "pid+feedforward")
+# The PID tuning grid (kp in N/N, kd in s, ki in 1/s; derivative filter 20 ms) [A: spans the gains
+# at which the loop on the design model stays well damped].
+PID_GRID = {"kp": (0.3, 0.6, 1.0), "kd_s": (0.02, 0.04, 0.08, 0.16), "ki_per_s": (0.0, 2.0)}
+PID_FILTER_S = 0.02
+ROBUSTNESS_VARIANTS = {
+    "tension -10 %": {"tension_scale": 0.9},
+    "tension +10 %": {"tension_scale": 1.1},
+    "actuator lag x2": {"lag_scale": 2.0},
+    "sensor noise x3": {"noise_scale": 3.0},
+}
+
+
+@dataclass
+class EpisodeResult:
+    """One episode: statistics per pantograph (``pantogym.metrics`` keys + ``rms_actuator_n``),
+    band shares of the contact-force variance per pantograph, whether it ended early, and
+    optionally the contact-force trace."""
+
+    statistics: list[dict[str, float]]
+    band_share: list[list[float]]
+    terminated: bool
+    share_above: list[float] = field(default_factory=list)
+    trace: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def run_episode(
+    env: gym.Env, controller: Controller, seed: int, *, keep_trace: bool = False, share_above_hz: float | None = None
+) -> EpisodeResult:
+    """One episode of ``controller`` on ``env`` from ``reset(seed=seed)``; ``share_above_hz`` also
+    records the share of each pantograph's force variance above that frequency."""
+    obs, _ = env.reset(seed=seed)
+    controller.reset()
+    terminated = truncated = False
+    info: dict[str, Any] = {}
+    while not (terminated or truncated):
+        obs, _, terminated, truncated, info = env.step(controller(obs))
+    result = env.unwrapped.simulator.result()
+    shares = [
+        band_shares(result.dt_s, result.position_m[p], result.contact_force_n[p], result.evaluation_range_m)
+        for p in range(result.n_pantographs)
+    ]
+    above = []
+    if share_above_hz is not None:
+        for p in range(result.n_pantographs):
+            args = (result.dt_s, result.position_m[p], result.contact_force_n[p], result.evaluation_range_m)
+            above.append(band_shares(*args, bands_hz=((share_above_hz, np.inf),))[0])
+    trace = {"position_m": result.position_m, "contact_force_n": result.contact_force_n} if keep_trace else {}
+    return EpisodeResult(info["statistics"], shares, bool(terminated), above, trace)
+
+
+def operating_point(make_env: Callable[..., gym.Env], seed: int) -> OperatingPoint:
+    """Mean pantograph state and measured contact force of the controlled pantographs over the
+    evaluation section of a passive run (``make_env(observation="full")``) on a training seed."""
+    env = make_env(observation="full")
+    plant = PlantInfo.of(env)
+    obs, _ = env.reset(seed=seed)
+    start, end = plant.catenary.evaluation_range_m
+    states, forces = [], []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, _, terminated, truncated, _ = env.step(np.zeros(plant.n_controlled, dtype=np.float32))
+        x = env.unwrapped.simulator.positions_m[list(plant.controlled)]
+        if np.all((x >= start) & (x <= end)):
+            states.append(pantograph_states(obs, plant))
+            forces.append(Measurements.decode(obs, plant).contact_force_n)
+    env.close()
+    return OperatingPoint(np.mean(states, axis=0), np.mean(forces, axis=0))
+
+
+def _score(result: EpisodeResult, passive: EpisodeResult) -> float:
+    """Mean sigma of the controlled pantographs; infinite if the run raised the actual maximum or the
+    loss of contact of any pantograph against passive, or ended early."""
+    if result.terminated:
+        return float("inf")
+    for mine, theirs in zip(result.statistics, passive.statistics):
+        if mine["max"] > theirs["max"] or mine["loss_pct"] > theirs["loss_pct"]:
+            return float("inf")
+    return float(np.mean([s["sigma"] for s in result.statistics]))
+
+
+def tune_pid(make_env: Callable[..., gym.Env], seed: int) -> tuple[PIDGains | None, dict[str, Any]]:
+    """Grid search of the PID gains on one training seed, scored by :func:`_score`. Returns the best
+    gains (None if no gain set beats passive) and the search's record."""
+    env = make_env()
+    plant = PlantInfo.of(env)
+    passive = run_episode(env, PassiveController(plant), seed)
+    best, best_score, tried = None, _score(passive, passive), []
+    for kp, kd, ki in itertools.product(PID_GRID["kp"], PID_GRID["kd_s"], PID_GRID["ki_per_s"]):
+        gains = PIDGains(kp, ki, kd, PID_FILTER_S)
+        score = _score(run_episode(env, PIDController(plant, gains), seed), passive)
+        tried.append({"kp": kp, "kd_s": kd, "ki_per_s": ki, "sigma": score})
+        if score < best_score:
+            best, best_score = gains, score
+    env.close()
+    return best, {"seed": seed, "passive_sigma": _score(passive, passive), "best_sigma": best_score, "grid": tried}
+
+
+def effective_bandwidth_hz(model: DesignModel) -> float:
+    """First frequency at which the command-to-force gain falls below AUTHORITY_GAIN_RATIO of its static value."""
+    frequencies = np.arange(0.05, 40.0, 0.05)
+    gain = np.abs(model.gain_actuator_to_force(frequencies)) / abs(model.gain_actuator_to_force(np.array([0.0]))[0])
+    below = np.flatnonzero(gain < AUTHORITY_GAIN_RATIO)
+    return float(frequencies[below[0]]) if len(below) else float(frequencies[-1])
+
+
+def _env_factory(env_id: str, base_kwargs: dict[str, Any]) -> Callable[..., gym.Env]:
+    def make(**extra: Any) -> gym.Env:
+        return gym.make(env_id, **{**base_kwargs, **extra})
+
+    return make
+
+
+def _variant_kwargs(catenary: str, actuator: str, sensor_noise_n: float, variant: dict[str, float]) -> dict[str, Any]:
+    """Env keywords of a plant off its design point (the controllers keep their nominal design)."""
+    cat = load_catenary(catenary)
+    act = load_actuator(actuator)
+    if "tension_scale" in variant:
+        wire = dataclasses.replace(cat.contact_wire, tension_n=cat.contact_wire.tension_n * variant["tension_scale"])
+        cat = dataclasses.replace(cat, contact_wire=wire)
+    if "lag_scale" in variant:
+        act = dataclasses.replace(act, time_constant_s=act.time_constant_s * variant["lag_scale"])
+    return {"catenary": cat, "actuator": act, "sensor_noise_n": sensor_noise_n * variant.get("noise_scale", 1.0)}
+
+
+@dataclass
+class CaseDesign:
+    """Everything tuned or learned for one case on training seeds: the controllers' factories."""
+
+    model: DesignModel
+    factories: dict[str, tuple[Callable[[PlantInfo], Controller], dict[str, Any]]]
+    record: dict[str, Any]
+
+
+def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str], training_seeds: Sequence[int]) -> CaseDesign:
+    """Design, tune and learn every requested controller for one case (training seeds only)."""
+    make = _env_factory(env_id, kwargs)
+    probe = make()
+    plant = PlantInfo.of(probe)
+    probe.close()
+    model = design_model(
+        plant.catenary, plant.pantograph, plant.speed_kmh, actuator=plant.actuator, control_period_s=plant.control_period_s
+    )
+    harmonics = authority_harmonics(model)
+    record: dict[str, Any] = {"harmonics": harmonics, "wire_stiffness_n_per_m": model.wire_stiffness_n_per_m,
+                              "stiffness_variation": model.stiffness_variation()}  # fmt: skip
+    factories: dict[str, tuple[Callable[[PlantInfo], Controller], dict[str, Any]]] = {"passive": (PassiveController, {})}
+    needs_op = {"lqr", "lqr-scheduled", "lqg"} & set(controllers)
+    op = operating_point(make, training_seeds[0]) if needs_op else None
+    gains = None
+    if {"pid", "pid+feedforward"} & set(controllers):
+        gains, record["pid_tuning"] = tune_pid(make, training_seeds[0])
+        record["pid_gains"] = dataclasses.asdict(gains) if gains else None
+    if "pid" in controllers:
+        factories["pid"] = ((lambda p: PIDController(p, gains)) if gains else PassiveController, {})
+    if "lqr" in controllers:
+        factories["lqr"] = (lambda p: LQRController(p, model, op), LQRController.env_kwargs)
+    if "lqr-scheduled" in controllers:
+        factories["lqr-scheduled"] = (lambda p: ScheduledLQRController(p, model, op), ScheduledLQRController.env_kwargs)
+    if "lqg" in controllers:
+        factories["lqg"] = (lambda p: LQGController(p, model, op, harmonics), {})
+    for name, feedback in (("feedforward", None), ("pid+feedforward", (lambda p: PIDController(p, gains)) if gains else None)):
+        if name in controllers:
+            learned, sigmas = learn_span_feedforward(make, model, training_seeds[1:], feedback=feedback)
+            record[f"{name}_learning_sigma"] = sigmas
+            factories[name] = ((lambda p, c=learned.coefficients, f=feedback: _feedforward(p, c, f)), {})
+    return CaseDesign(model, factories, record)
+
+
+def _feedforward(plant: PlantInfo, coefficients: np.ndarray, feedback: Callable[[PlantInfo], Controller] | None) -> Controller:
+    from .controllers.feedforward import SpanFeedforward
+
+    return SpanFeedforward(plant, coefficients, feedback(plant) if feedback else None)
+
+
+def _row(results: Sequence[EpisodeResult], pantograph: int) -> dict[str, Any]:
+    stats = [r.statistics[pantograph] for r in results]
+    row: dict[str, Any] = {key: float(np.mean([s[key] for s in stats])) for key in stats[0]}
+    shares = np.mean([r.band_share[pantograph] for r in results], axis=0)
+    row["band_share"] = {f"{lo:g}-{hi:g} Hz": float(v) for (lo, hi), v in zip(FORCE_BANDS_HZ, shares)}
+    row["terminated_episodes"] = int(sum(r.terminated for r in results))
+    return row
+
+
+def compare_case(
+    env_id: str, kwargs: dict[str, Any], controllers: Sequence[str], seeds: Sequence[int], training_seeds: Sequence[int],
+    variants: dict[str, dict[str, float]] | None = None, keep_traces: bool = False,
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:  # fmt: skip
+    """Rows of every controller on one case, nominal and off-design (``variants``), and the case's
+    record (what was tuned and learned, on training seeds). The bound: the passive sigma that would
+    remain if everything below the actuator's effective bandwidth were removed."""
+    started = time.perf_counter()
+    design = design_case(env_id, kwargs, controllers, training_seeds)
+    bandwidth = effective_bandwidth_hz(design.model)
+    plants = {"nominal": kwargs}
+    for label, variant in (variants or {}).items():
+        off_design = _variant_kwargs(kwargs.get("catenary", "benchmark-2015"), kwargs.get("actuator", "frame-20ms"),
+                                     kwargs.get("sensor_noise_n", 2.0), variant)  # fmt: skip
+        plants[label] = {**kwargs, **off_design}
+    rows, traces = [], {}
+    for plant_label, plant_kwargs in plants.items():
+        passive: dict[int, dict[str, Any]] = {}
+        for name in ("passive", *[c for c in controllers if c != "passive"]):
+            factory, env_kwargs = design.factories[name]
+            env = gym.make(env_id, **{**plant_kwargs, **env_kwargs})
+            plant = PlantInfo.of(env)
+            controller = factory(plant)
+            keep = keep_traces and plant_label == "nominal"
+            results = [run_episode(env, controller, int(s), keep_trace=keep, share_above_hz=bandwidth) for s in seeds]
+            env.close()
+            if keep:
+                traces[name] = results[0].trace
+            for p in plant.controlled:
+                row = _row(results, p)
+                if name == "passive":
+                    row["bound_sigma"] = row["sigma"] * float(np.sqrt(np.mean([r.share_above[p] for r in results])))
+                    passive[p] = row
+                row.update(controller=name, pantograph=p, plant=plant_label, seeds=[int(s) for s in seeds])
+                row["bound_sigma"] = passive[p]["bound_sigma"]
+                row["sigma_change_pct"] = 100.0 * (row["sigma"] / passive[p]["sigma"] - 1.0)
+                row["raises_max"] = bool(row["max"] > passive[p]["max"] + 1e-9)
+                row["raises_loss"] = bool(row["loss_pct"] > passive[p]["loss_pct"] + 1e-9)
+                rows.append(row)
+    record = {**design.record, "effective_bandwidth_hz": bandwidth, "wall_s": time.perf_counter() - started}
+    if keep_traces:
+        record["traces"] = traces
+    return rows, record
