@@ -1,4 +1,4 @@
-"""The ``pantogym`` command: validate, simulate, static, convergence, bench."""
+"""The ``pantogym`` command: validate, simulate, static, convergence, agreement, compare, bench."""
 
 from __future__ import annotations
 
@@ -175,6 +175,39 @@ def _cmd_agreement(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .comparison import markdown_tables, run_comparison  # python-control only here
+
+    def progress(label: str) -> None:
+        print(f"  {label}", file=sys.stderr, flush=True)
+
+    from .comparison import CONTROLLERS
+
+    result = run_comparison(
+        controllers=args.controllers or CONTROLLERS, speeds_kmh=args.speeds, catenaries=args.catenaries, actuators=args.actuators,
+        n_seeds=args.seeds, dual=not args.no_dual, robustness=not args.no_robustness, progress=None if args.json else progress,
+    )  # fmt: skip
+    rows = result["rows"]
+    table = markdown_tables(rows)
+    if args.out:
+        from .plotting import plot_comparison
+
+        os.makedirs(args.out, exist_ok=True)
+        with open(os.path.join(args.out, "comparison.json"), "w") as f:
+            json.dump({"rows": rows, "cases": result["cases"]}, f, indent=2)
+        with open(os.path.join(args.out, "comparison.md"), "w") as f:
+            f.write(table)
+        paths = plot_comparison(result, args.out)
+        if not args.json:
+            names = ", ".join(os.path.basename(p) for p in paths)
+            print(f"wrote comparison.json, comparison.md and {names} to {args.out}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print(table)
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.env:
         return _bench_envs(args)
@@ -286,6 +319,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("agreement", help="the modal model against the exact one on the validation cases (exit 1 on a miss)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_agreement)
+
+    p = sub.add_parser("compare", help="classical controllers against passive on the full simulator (training/evaluation seeds)")
+    p.add_argument("--controllers", nargs="+", default=None, help="controllers to run (default: all)")
+    p.add_argument("--speeds", nargs="+", type=float, default=[250.0, 300.0, 320.0, 350.0], help="speeds in km/h")
+    p.add_argument("--catenaries", nargs="+", default=["en50318-2002", "benchmark-2015"], help="catenary configs")
+    p.add_argument("--actuators", nargs="+", default=["frame-20ms"], help="actuator configs")
+    p.add_argument("--seeds", type=int, default=3, help="evaluation seeds per row (1000, 1001, ...)")
+    p.add_argument("--no-dual", action="store_true", help="skip the dual-pantograph case")
+    p.add_argument("--no-robustness", action="store_true", help="skip the off-design block")
+    p.add_argument("--out", help="directory for comparison.json, comparison.md and the figures")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON")
+    p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("bench", help="speed of every model on the EN 50318 case at 300 km/h")
     p.add_argument("--repeats", type=int, default=5, help="timed passes per row")

@@ -33,10 +33,11 @@ __all__ = [
 TRAINING_SEEDS = tuple(range(0, 100))
 EVALUATION_SEEDS = tuple(range(1000, 1100))
 CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "feedforward", "pid+feedforward")
-# The PID tuning grid (kp in N/N, kd in s, ki in 1/s; derivative filter 20 ms) [A: spans the gains
-# at which the loop on the design model stays well damped].
-PID_GRID = {"kp": (0.3, 0.6, 1.0), "kd_s": (0.02, 0.04, 0.08, 0.16), "ki_per_s": (0.0, 2.0)}
-PID_FILTER_S = 0.02
+# The PID tuning grid (kp in N/N, kd in s, derivative filter in s) [A: spans the gains at which the
+# loop on the design model stays well damped]; the integral gain is tried after it.
+PID_GRID = {"kp": (0.3, 0.6, 1.0), "kd_s": (0.04, 0.08, 0.16), "tf_s": (0.01, 0.02, 0.05)}
+PID_INTEGRAL_TRIALS_PER_S = (0.5, 2.0, 8.0)
+PID_TUNING_SEEDS = 2  # training runs per gain set: the derivative makes single runs noise-sensitive
 ROBUSTNESS_VARIANTS = {
     "tension -10 %": {"tension_scale": 0.9},
     "tension +10 %": {"tension_scale": 1.1},
@@ -79,27 +80,31 @@ def run_episode(
         for p in range(result.n_pantographs):
             args = (result.dt_s, result.position_m[p], result.contact_force_n[p], result.evaluation_range_m)
             above.append(band_shares(*args, bands_hz=((share_above_hz, np.inf),))[0])
-    trace = {"position_m": result.position_m, "contact_force_n": result.contact_force_n} if keep_trace else {}
+    trace = {"position_m": result.position_m, "contact_force_n": result.contact_force_n, "dt_s": result.dt_s} if keep_trace else {}
     return EpisodeResult(info["statistics"], shares, bool(terminated), above, trace)
 
 
 def operating_point(make_env: Callable[..., gym.Env], seed: int) -> OperatingPoint:
     """Mean pantograph state and measured contact force of the controlled pantographs over the
-    evaluation section of a passive run (``make_env(observation="full")``) on a training seed."""
-    env = make_env(observation="full")
+    evaluation section of a passive run (``make_env(observation="pantograph")``) on a training seed."""
+    env = make_env(observation="pantograph")
     plant = PlantInfo.of(env)
     obs, _ = env.reset(seed=seed)
     start, end = plant.catenary.evaluation_range_m
-    states, forces = [], []
+    states, forces = np.zeros((plant.n_controlled, 2 * plant.n_masses)), np.zeros(plant.n_controlled)
+    count = np.zeros(plant.n_controlled)
     terminated = truncated = False
     while not (terminated or truncated):
         obs, _, terminated, truncated, _ = env.step(np.zeros(plant.n_controlled, dtype=np.float32))
         x = env.unwrapped.simulator.positions_m[list(plant.controlled)]
-        if np.all((x >= start) & (x <= end)):
-            states.append(pantograph_states(obs, plant))
-            forces.append(Measurements.decode(obs, plant).contact_force_n)
+        inside = (x >= start) & (x <= end)  # each pantograph over its own time in the section
+        states[inside] += pantograph_states(obs, plant)[inside]
+        forces[inside] += Measurements.decode(obs, plant).contact_force_n[inside]
+        count += inside
     env.close()
-    return OperatingPoint(np.mean(states, axis=0), np.mean(forces, axis=0))
+    if np.any(count == 0):
+        raise ValueError("a controlled pantograph never ran through the evaluation section")
+    return OperatingPoint(states / count[:, None], forces / count)
 
 
 def _score(result: EpisodeResult, passive: EpisodeResult) -> float:
@@ -113,21 +118,45 @@ def _score(result: EpisodeResult, passive: EpisodeResult) -> float:
     return float(np.mean([s["sigma"] for s in result.statistics]))
 
 
-def tune_pid(make_env: Callable[..., gym.Env], seed: int) -> tuple[PIDGains | None, dict[str, Any]]:
-    """Grid search of the PID gains on one training seed, scored by :func:`_score`. Returns the best
-    gains (None if no gain set beats passive) and the search's record."""
+def tune_pid(make_env: Callable[..., gym.Env], seeds: Sequence[int]) -> tuple[PIDGains | None, dict[str, Any]]:
+    """PID gains by search on training ``seeds`` (mean score, :func:`_score`): the grid
+    ``PID_GRID`` with no integral action, then from its best point kp, kd and the derivative filter
+    each doubled or halved while that improves (the grid's edge is not a limit), then the integral
+    gains ``PID_INTEGRAL_TRIALS_PER_S``. Returns the best gains (None if none beats passive) and
+    the search's record."""
     env = make_env()
     plant = PlantInfo.of(env)
-    passive = run_episode(env, PassiveController(plant), seed)
-    best, best_score, tried = None, _score(passive, passive), []
-    for kp, kd, ki in itertools.product(PID_GRID["kp"], PID_GRID["kd_s"], PID_GRID["ki_per_s"]):
-        gains = PIDGains(kp, ki, kd, PID_FILTER_S)
-        score = _score(run_episode(env, PIDController(plant, gains), seed), passive)
-        tried.append({"kp": kp, "kd_s": kd, "ki_per_s": ki, "sigma": score})
-        if score < best_score:
-            best, best_score = gains, score
+    passives = [run_episode(env, PassiveController(plant), int(s)) for s in seeds]
+    passive_sigma = float(np.mean([_score(p, p) for p in passives]))
+    tried: dict[tuple[float, float, float, float], float] = {}
+
+    def score(point: tuple[float, float, float, float]) -> float:
+        if point not in tried:
+            kp, kd, tf, ki = point
+            controller = PIDController(plant, PIDGains(kp, ki, kd, tf))
+            tried[point] = float(np.mean([_score(run_episode(env, controller, int(s)), p) for s, p in zip(seeds, passives)]))
+        return tried[point]
+
+    for kp, kd, tf in itertools.product(PID_GRID["kp"], PID_GRID["kd_s"], PID_GRID["tf_s"]):
+        score((kp, kd, tf, 0.0))
+    best = min(tried, key=tried.get)
+    for axis in (0, 1, 2, 0, 1, 2):
+        for factor in (2.0, 0.5):
+            while True:
+                trial = tuple(v * factor if i == axis else v for i, v in enumerate(best))
+                if score(trial) >= tried[best]:
+                    break
+                best = trial
+    for ki in PID_INTEGRAL_TRIALS_PER_S:
+        if score((*best[:3], ki)) < tried[best]:
+            best = (*best[:3], ki)
     env.close()
-    return best, {"seed": seed, "passive_sigma": _score(passive, passive), "best_sigma": best_score, "grid": tried}
+    searched = [{"kp": kp, "kd_s": kd, "tf_s": tf, "ki_per_s": ki, "sigma": v} for (kp, kd, tf, ki), v in tried.items()]
+    record = {"seeds": [int(s) for s in seeds], "passive_sigma": passive_sigma, "best_sigma": tried[best], "searched": searched}
+    if tried[best] >= passive_sigma:
+        return None, record
+    kp, kd, tf, ki = best
+    return PIDGains(kp, ki, kd, tf), record
 
 
 def effective_bandwidth_hz(model: DesignModel) -> float:
@@ -183,7 +212,7 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
     op = operating_point(make, training_seeds[0]) if needs_op else None
     gains = None
     if {"pid", "pid+feedforward"} & set(controllers):
-        gains, record["pid_tuning"] = tune_pid(make, training_seeds[0])
+        gains, record["pid_tuning"] = tune_pid(make, training_seeds[:PID_TUNING_SEEDS])
         record["pid_gains"] = dataclasses.asdict(gains) if gains else None
     if "pid" in controllers:
         factories["pid"] = ((lambda p: PIDController(p, gains)) if gains else PassiveController, {})
@@ -195,7 +224,7 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
         factories["lqg"] = (lambda p: LQGController(p, model, op, harmonics), {})
     for name, feedback in (("feedforward", None), ("pid+feedforward", (lambda p: PIDController(p, gains)) if gains else None)):
         if name in controllers:
-            learned, sigmas = learn_span_feedforward(make, model, training_seeds[1:], feedback=feedback)
+            learned, sigmas = learn_span_feedforward(make, model, training_seeds[PID_TUNING_SEEDS:], feedback=feedback)
             record[f"{name}_learning_sigma"] = sigmas
             factories[name] = ((lambda p, c=learned.coefficients, f=feedback: _feedforward(p, c, f)), {})
     return CaseDesign(model, factories, record)
@@ -259,3 +288,85 @@ def compare_case(
     if keep_traces:
         record["traces"] = traces
     return rows, record
+
+
+# catenary -> the pantograph it is evaluated with
+PANTOGRAPH_OF = {"en50318-2002": "en50318-2002", "benchmark-2015": "benchmark-2015"}
+
+
+def run_comparison(
+    *,
+    controllers: Sequence[str] = CONTROLLERS,
+    speeds_kmh: Sequence[float] = (250.0, 300.0, 320.0, 350.0),
+    catenaries: Sequence[str] = ("en50318-2002", "benchmark-2015"),
+    actuators: Sequence[str] = ("frame-20ms",),
+    n_seeds: int = 3,
+    dual: bool = True,
+    robustness: bool = True,
+    trace_case: tuple[str, float] = ("benchmark-2015", 320.0),
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """The whole comparison. Returns {"rows": [...], "cases": {...}, "traces": {...}}: one row per
+    controller, case and pantograph (the robustness block on the default case, the dual case with
+    both pantographs controlled at 320 km/h on benchmark-2015)."""
+    unknown = sorted(set(controllers) - set(CONTROLLERS))
+    if unknown:
+        raise ValueError(f"unknown controllers {unknown}; choose from {list(CONTROLLERS)}")
+    for catenary in catenaries:
+        if catenary not in PANTOGRAPH_OF:
+            raise ValueError(f"catenary {catenary!r} has no evaluation pantograph; choose from {sorted(PANTOGRAPH_OF)}")
+    seeds = EVALUATION_SEEDS[:n_seeds]
+    rows: list[dict[str, Any]] = []
+    cases: dict[str, Any] = {}
+    traces: dict[str, Any] = {}
+    jobs = [("pantogym/Pantograph-v0", c, v, a, None) for a in actuators for c in catenaries for v in speeds_kmh]
+    if dual:
+        jobs.append(("pantogym/DualPantograph-v0", "benchmark-2015", 320.0, actuators[0], None))
+    if robustness:
+        jobs.append(("pantogym/Pantograph-v0", "benchmark-2015", 320.0, actuators[0], ROBUSTNESS_VARIANTS))
+    for env_id, catenary, speed, actuator, variants in jobs:
+        kwargs = {"catenary": catenary, "pantograph": PANTOGRAPH_OF[catenary], "speed_kmh": float(speed), "actuator": actuator}
+        label = f"{env_id.split('/')[1]} {catenary} {speed:g} km/h {actuator}" + (" robustness" if variants else "")
+        if progress:
+            progress(label)
+        keep = variants is None and env_id.endswith("Pantograph-v0") and (catenary, float(speed)) == trace_case
+        case_rows, record = compare_case(env_id, kwargs, controllers, seeds, TRAINING_SEEDS, variants=variants, keep_traces=keep)
+        if variants:  # the nominal rows of this case are already in the table
+            case_rows = [r for r in case_rows if r["plant"] != "nominal"]
+        for row in case_rows:
+            row.update(env=env_id, catenary=catenary, speed_kmh=float(speed), actuator=actuator)
+        rows.extend(case_rows)
+        traces.update({f"{label} {k}": v for k, v in record.pop("traces", {}).items()})
+        cases[label] = record
+    return {"rows": rows, "cases": cases, "traces": traces}
+
+
+TABLE_COLUMNS = (
+    ("controller", "controller", "{}"), ("sigma", "sigma (N)", "{:.2f}"), ("sigma_change_pct", "vs passive", "{:+.1f} %"),
+    ("fm", "Fm (N)", "{:.1f}"), ("stat_min", "Fm-3s (N)", "{:.1f}"), ("max", "max (N)", "{:.1f}"), ("loss_pct", "loss (%)", "{:.2f}"),
+    ("rms_actuator_n", "RMS actuator (N)", "{:.1f}"), ("bound_sigma", "bound (N)", "{:.1f}"),
+)  # fmt: skip
+
+
+def markdown_tables(rows: Sequence[dict[str, Any]]) -> str:
+    """One Markdown table per case (env, catenary, speed, actuator, plant, pantograph)."""
+    out = []
+    keys = []
+    for r in rows:
+        key = (r["env"], r["catenary"], r["speed_kmh"], r["actuator"], r["plant"], r["pantograph"])
+        if key not in keys:
+            keys.append(key)
+    for key in keys:
+        env, catenary, speed, actuator, plant, pantograph = key
+        title = f"{env} - {catenary} - {speed:g} km/h - {actuator} - {plant}" + (f" - pantograph {pantograph}" if "Dual" in env else "")
+        out.append(f"**{title}**\n")
+        out.append("| " + " | ".join(h for _, h, _ in TABLE_COLUMNS) + " | flags |")
+        out.append("|" + "---|" * (len(TABLE_COLUMNS) + 1))
+        for r in rows:
+            if (r["env"], r["catenary"], r["speed_kmh"], r["actuator"], r["plant"], r["pantograph"]) == key:
+                flags = [f for f, on in (("raises max", r["raises_max"]), ("raises loss", r["raises_loss"]),
+                                          ("left the wire", r["terminated_episodes"] > 0)) if on]  # fmt: skip
+                cells = [fmt.format(r[k]) for k, _, fmt in TABLE_COLUMNS]
+                out.append("| " + " | ".join(cells) + " | " + (", ".join(flags) or "") + " |")
+        out.append("")
+    return "\n".join(out)

@@ -109,3 +109,43 @@ def render_frame(sim: Simulator, force_reference_n: float, *, window_m: float = 
     frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     plt.close(fig)
     return frame
+
+
+def plot_comparison(comparison: dict, directory: str | os.PathLike[str]) -> list[str]:
+    """Figures of a :func:`pantogym.comparison.run_comparison` result into ``directory``: the
+    20 Hz contact force along the track per controller (the traced case), and sigma against speed
+    per controller and catenary (nominal plant, single pantograph). Returns the file paths."""
+    plt = _pyplot()
+    os.makedirs(directory, exist_ok=True)
+    paths = []
+    traces = comparison["traces"]
+    if traces:
+        fig, ax = plt.subplots(figsize=(11, 4))
+        case = ""
+        for label, trace in traces.items():
+            case, controller = label.rsplit(" ", 1)
+            x, force = trace["position_m"][0], trace["contact_force_n"][0]
+            ax.plot(x, lowpass(force, trace["dt_s"]), lw=0.9, label=controller)
+        ax.set(xlabel="position (m)", ylabel="contact force, 20 Hz (N)", title=case)
+        ax.legend(ncol=4, fontsize=8)
+        fig.tight_layout()
+        paths.append(os.path.join(directory, "force_along_track.png"))
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+    rows = [r for r in comparison["rows"] if r["plant"] == "nominal" and r["env"].endswith("/Pantograph-v0")]
+    catenaries = sorted({r["catenary"] for r in rows})
+    if rows:
+        fig, axes = plt.subplots(1, len(catenaries), figsize=(5.5 * len(catenaries), 4), squeeze=False)
+        for ax, catenary in zip(axes[0], catenaries):
+            for controller in dict.fromkeys(r["controller"] for r in rows):
+                mine = sorted((r["speed_kmh"], r["sigma"]) for r in rows if r["catenary"] == catenary and r["controller"] == controller)
+                ax.plot(*zip(*mine), "o-", label=controller)
+            bound = sorted({(r["speed_kmh"], r["bound_sigma"]) for r in rows if r["catenary"] == catenary})
+            ax.plot(*zip(*bound), "k:", label="linear bound")
+            ax.set(xlabel="speed (km/h)", ylabel="sigma (N)", title=catenary)
+        axes[0][0].legend(fontsize=8)
+        fig.tight_layout()
+        paths.append(os.path.join(directory, "sigma_vs_speed.png"))
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+    return paths

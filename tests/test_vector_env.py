@@ -143,8 +143,15 @@ def test_full_state_observation_is_the_simulator_state():
     assert catenary.shape == (2 * len(u),)
     np.testing.assert_allclose(catenary[: len(u)] * 0.1, u, rtol=1e-5, atol=1e-9)
     np.testing.assert_allclose(catenary[len(u) :], v, rtol=1e-5, atol=1e-7)
+    pantograph_only = gym.make("pantogym/Pantograph-v0", model="exact", observation="pantograph", sensor_noise_n=0.0).unwrapped
+    obs_p, _ = pantograph_only.reset(seed=0)
+    for _ in range(30):
+        obs_p, *_ = pantograph_only.step(np.array([0.5], dtype=np.float32))
+    np.testing.assert_array_equal(obs_p, obs[: 9 + 2 * n_m])  # the masses without the catenary
     with pytest.raises(ValueError, match="observation"):
         gym.make("pantogym/Pantograph-v0", observation="everything")
+    with pytest.raises(ValueError, match="state size changes"):
+        gym.make("pantogym/PantographRandomized-v0", observation="full")
 
 
 def test_rgb_array_render_draws_the_wire_and_the_force():

@@ -87,11 +87,11 @@ class Measurements:
 
 def pantograph_states(obs: np.ndarray, plant: PlantInfo) -> np.ndarray:
     """(n_controlled, 2 n_m) displacements (m) then velocities (m/s) of every mass of each
-    controlled pantograph, from an observation with ``observation="full"``."""
+    controlled pantograph, from an observation with ``observation="pantograph"`` or ``"full"``."""
     start = plant.n_controlled * plant.block_size
     masses = np.asarray(obs[start : start + 2 * plant.n_pantographs * plant.n_masses], dtype=float)
     if masses.size != 2 * plant.n_pantographs * plant.n_masses:
-        raise ValueError("this controller needs the full-state observation (env keyword observation='full')")
+        raise ValueError("this controller needs the pantograph's whole state (env keyword observation='pantograph')")
     pairs = masses.reshape(plant.n_pantographs, plant.n_masses, 2)[list(plant.controlled)]
     scale_z, scale_v = OBSERVATION_PER_PANTOGRAPH[0][2], OBSERVATION_PER_PANTOGRAPH[1][2]
     return np.concatenate([pairs[:, :, 0] * scale_z, pairs[:, :, 1] * scale_v], axis=1)

@@ -87,21 +87,24 @@ def learn_span_feedforward(
         """Harmonics (n_controlled, n_h) of the measured force over the evaluation section."""
         controller = SpanFeedforward(plant, coefficients, feedback(plant) if feedback else None)
         obs, _ = env.reset(seed=int(next(seeds)))
-        phases, forces = [], []
+        phases, forces, inside = [], [], []
         terminated = truncated = False
         while not (terminated or truncated):
             obs, _, terminated, truncated, info = env.step(controller(obs))
-            x = env.unwrapped.simulator.positions_m[env.unwrapped.controlled]
-            if np.all((x >= start) & (x <= end)):
-                m = Measurements.decode(obs, plant)
-                phases.append(m.span_phase_rad)
-                forces.append(m.contact_force_n)
+            x = env.unwrapped.simulator.positions_m[list(plant.controlled)]
+            m = Measurements.decode(obs, plant)
+            phases.append(m.span_phase_rad)
+            forces.append(m.contact_force_n)
+            inside.append((x >= start) & (x <= end))  # each pantograph over its own time in the section
         if terminated:
             raise RuntimeError("a learning run ended early: a pantograph head left the wire")
         sigmas.append(float(np.mean([s["sigma"] for s in info["statistics"]])))
-        phase, force = np.array(phases), np.array(forces)
-        deviation = force - force.mean(axis=0)
-        return 2.0 * np.mean(deviation[:, :, None] * np.exp(-1j * orders[None, None, :] * phase[:, :, None]), axis=0)
+        phase, force, mask = np.array(phases), np.array(forces), np.array(inside)  # (n_samples, n_controlled)
+        harmonics = np.zeros((plant.n_controlled, n_h), dtype=complex)
+        for c in range(plant.n_controlled):
+            f, ph = force[mask[:, c], c], phase[mask[:, c], c]
+            harmonics[c] = 2.0 * np.mean((f - f.mean())[:, None] * np.exp(-1j * orders[None, :] * ph[:, None]), axis=0)
+        return harmonics
 
     base = run(np.zeros((plant.n_controlled, n_h), dtype=complex))
     response = np.zeros_like(base)

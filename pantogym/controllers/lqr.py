@@ -53,10 +53,10 @@ def lqr_gain(model: DesignModel, plant: PlantInfo) -> np.ndarray:
 
 
 class LQRController(Controller):
-    """u = -K (x - x0) on the full pantograph state and the actuator force (needs observation="full")."""
+    """u = -K (x - x0) on the whole pantograph state and the actuator force (observation="pantograph")."""
 
     name = "lqr"
-    env_kwargs = {"observation": "full"}
+    env_kwargs = {"observation": "pantograph"}
 
     def __init__(self, plant: PlantInfo, model: DesignModel, operating_point: OperatingPoint) -> None:
         super().__init__(plant)

@@ -67,8 +67,11 @@ class PIDController(Controller):
         self.gains = gains
         s = control.tf("s")
         period = plant.control_period_s
-        self._integral = DiscreteFilter(control.c2d(gains.ki_per_s / s, period, method="tustin"), plant.n_controlled)
-        self._derivative = DiscreteFilter(control.c2d(gains.kd_s * s / (gains.tf_s * s + 1), period, method="tustin"), plant.n_controlled)
+        # a part with zero gain is a zero filter (c2d of a zero numerator only warns)
+        integral = control.c2d(1 / s, period, method="tustin") * gains.ki_per_s if gains.ki_per_s else control.tf(0, 1, period)
+        derivative = control.c2d(s / (gains.tf_s * s + 1), period, method="tustin") * gains.kd_s if gains.kd_s else control.tf(0, 1, period)
+        self._integral = DiscreteFilter(integral, plant.n_controlled)
+        self._derivative = DiscreteFilter(derivative, plant.n_controlled)
 
     def reset(self) -> None:
         self._integral.reset()

@@ -73,7 +73,7 @@ class ControlBatch:
         sensor_bandwidth_hz, force_reference_n, loss_weight, effort_weight, filtered_reward: as the
             environment's arguments of the same names.
         preview_m: distances ahead (m) at which the observation holds the static height and elasticity.
-        full_state: append the whole state to the observation.
+        state_block: what follows the measured block: 0 nothing, 1 every pantograph mass's state, 2 those and the catenary's.
     """
 
     def __init__(
@@ -89,7 +89,7 @@ class ControlBatch:
         effort_weight: float,
         filtered_reward: bool,
         preview_m: tuple[float, ...] = (),
-        full_state: bool = False,
+        state_block: int = 0,
     ) -> None:
         self.simulators = list(simulators)
         sim = self.simulators[0]
@@ -115,7 +115,7 @@ class ControlBatch:
         ints = np.zeros(control.N_INT_PARAMS, dtype=np.int64)
         ints[control.P_ACTUATED_MASS] = sim.pantograph.actuator_mass
         ints[control.P_FILTERED_REWARD] = int(filtered_reward)
-        ints[control.P_FULL_STATE] = int(full_state)
+        ints[control.P_STATE_BLOCK] = state_block
         preview = np.asarray(preview_m, dtype=float)
         if len(preview):
             table_x, table_height = sim.static_contact_height_m
@@ -134,8 +134,10 @@ class ControlBatch:
             a.flags.writeable = False
         n_c, n_m = len(self.controlled), sim.pantograph.n_masses
         self.observation_size = n_c * (control.N_MEASURED + 2 * len(preview))
-        if full_state:
-            self.observation_size += 2 * self.n_pantographs * n_m + 2 * sim.kernel_arrays()[0][0].shape[0]
+        if state_block >= 1:
+            self.observation_size += 2 * self.n_pantographs * n_m
+        if state_block == 2:
+            self.observation_size += 2 * sim.kernel_arrays()[0][0].shape[0]
         self.sim_params = sim.kernel_arrays()[1]
         self._copies = List()
         self._env_states = []

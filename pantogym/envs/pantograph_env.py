@@ -16,7 +16,7 @@ from .batch import OBSERVATION_PER_PANTOGRAPH, ControlBatch
 
 __all__ = ["PantographEnv", "OBSERVATION_PER_PANTOGRAPH", "OBSERVATION_MODES", "check_actions"]
 
-OBSERVATION_MODES = ("measured", "full")
+OBSERVATION_MODES = ("measured", "pantograph", "full")  # what follows the measured block: nothing, masses, all
 
 
 def check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -67,9 +67,10 @@ class PantographEnv(gym.Env):
     | 10 + 2 v | preview ``v``: static elasticity there (every dropper taut) | mm/N | 1 |
 
     so ``9 + 2 len(preview_m)`` entries per controlled pantograph (``preview_m`` default: none).
-    With ``observation="full"`` (for model-based research) the whole state follows: every
-    pantograph mass of every pantograph (displacement / 0.1 m, velocity / 1 m/s, pairs in the
-    pantograph config's order, pantograph by pantograph), then the catenary's state vector of the
+    With ``observation="pantograph"`` every pantograph mass of every pantograph follows
+    (displacement / 0.1 m, velocity / 1 m/s, pairs in the pantograph config's order, pantograph by
+    pantograph: state feedback). With ``observation="full"`` (for model-based research) the whole
+    state follows: those pairs, then the catenary's state vector of the
     simulator (displacements / 0.1 m, then rates / 1 m/s): for the modal model the boundary DOFs
     (physical, m or rad) then the modal coordinates (unit-mass modes, m kg^0.5); for the exact one
     the FE DOFs. With the actuator, sensor and filter states in the measured block this is all the
@@ -104,8 +105,8 @@ class PantographEnv(gym.Env):
     ``n_pantographs`` and ``spacing_m``, ``controlled`` (``"all"`` or ``"trailing"``),
     ``control_period_s`` (default 5 ms), ``model`` (``"modal"`` default, or ``"exact"``),
     ``sensor_noise_n``, ``sensor_bandwidth_hz``, ``force_reference_n``, ``loss_weight``,
-    ``effort_weight``, ``filtered_reward``, ``preview_m``, ``observation`` (``"measured"`` or
-    ``"full"``), ``render_mode``.
+    ``effort_weight``, ``filtered_reward``, ``preview_m``, ``observation`` (``"measured"``,
+    ``"pantograph"`` or ``"full"``), ``render_mode``.
 
     ## Version History
 
@@ -161,7 +162,7 @@ class PantographEnv(gym.Env):
             effort_weight=non_negative_number("effort_weight", effort_weight),
             filtered_reward=bool(filtered_reward),
             preview_m=self.preview_m,
-            full_state=observation == "full",
+            state_block=OBSERVATION_MODES.index(observation),
         )
         self._force_reference_arg = None if force_reference_n is None else positive_number("force_reference_n", force_reference_n)
         self._simulator_args = dict(

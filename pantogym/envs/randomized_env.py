@@ -69,6 +69,11 @@ class RandomizedPantographEnv(PantographEnv):
         actuator: str | os.PathLike[str] | ActuatorConfig = "frame-20ms",
         **kwargs: Any,
     ) -> None:
+        if kwargs.get("observation") == "full":
+            raise ValueError(
+                "observation='full' is not available in the randomised environment: the catenary's state size changes with the "
+                "drawn catenary variant; use observation='pantograph' for the pantograph's whole state"
+            )
         if "speed_kmh" in kwargs:
             raise ValueError("speed_kmh is drawn at each reset in the randomised environment; use pantogym/Pantograph-v0 for a fixed speed")
         base = load_catenary(catenary)

@@ -42,7 +42,7 @@ N_FLOAT_PARAMS = 10
 # env_params[2], the integer scalars
 P_ACTUATED_MASS = 0  # index of the mass the actuator pushes
 P_FILTERED_REWARD = 1  # 1: the reward sees the 20 Hz low-passed force, 0: the raw force
-P_FULL_STATE = 2  # 1: the observation holds the whole state after the measured block
+P_STATE_BLOCK = 2  # after the measured block: 0 nothing, 1 every pantograph mass, 2 those and the catenary's state
 N_INT_PARAMS = 3
 # the simulator state's fixed slots (same in both kernels' argument lists)
 SIM_INT_STATE, SIM_Z, SIM_ZV, SIM_FORCE = 8, 9, 10, 12
@@ -106,13 +106,14 @@ def observe(env_state, sim_state, env_params, noise_n, obs):
             ahead = x + preview[v]
             obs[o + N_MEASURED + 2 * v] = np.interp(ahead, table_x, table_height) / scales[0]
             obs[o + N_MEASURED + 2 * v + 1] = np.interp(ahead, table_x, table_elasticity)
-    if ints[P_FULL_STATE] == 1:
+    if ints[P_STATE_BLOCK] >= 1:
         o = controlled.shape[0] * block
         for p in range(z.shape[0]):
             for m in range(z.shape[1]):
                 obs[o] = z[p, m] / scales[0]
                 obs[o + 1] = zv[p, m] / scales[1]
                 o += 2
+    if ints[P_STATE_BLOCK] == 2:
         u, q2 = sim_state[0], sim_state[2]
         rate = 2.0 / floats[P_DT_S]  # q2 = (2 / dt) u + v (pantogym.kernels.common.newmark_advance)
         for j in range(u.shape[0]):

@@ -1,0 +1,136 @@
+"""Classical controllers and the design model: against hand-derived values, python-control's own
+simulation, closed-loop stability, and episodes in every registered env; the comparison's JSON."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+control = pytest.importorskip("control")  # the control extra; `make test` installs it
+
+from pantogym.comparison import operating_point  # noqa: E402
+from pantogym.controllers.base import PassiveController, PlantInfo  # noqa: E402
+from pantogym.controllers.design import design_model  # noqa: E402
+from pantogym.controllers.feedforward import SpanFeedforward, authority_harmonics  # noqa: E402
+from pantogym.controllers.lqr import LQGController, LQRController, ScheduledLQRController, lqr_gain  # noqa: E402
+from pantogym.controllers.pid import DiscreteFilter, PIDController, PIDGains  # noqa: E402
+from pantogym.envs import ENV_IDS  # noqa: E402
+from pantogym.pantograph import build_pantograph_model  # noqa: E402
+
+warnings.filterwarnings("ignore", message="Badly conditioned filter coefficients")
+
+
+@pytest.fixture(scope="module")
+def model():
+    return design_model("benchmark-2015", "benchmark-2015", 320.0)
+
+
+def test_design_model_static_gains_match_the_series_springs_by_hand(model):
+    pan = build_pantograph_model("benchmark-2015", 320.0)
+    springs = [m.stiffness_n_per_m for m in pan.config.masses]  # roof to lower frame, then up the chain
+    k_eq = model.equivalent_stiffness_n_per_m
+    # a force on the lower frame: the roof spring and the chain above (springs in series with the
+    # wire) share it, so F = u k_s / (k_roof + k_s), k_s = (1/k_2 + 1/k_3 + 1/k_eq)^-1
+    k_s = 1.0 / (1.0 / springs[1] + 1.0 / springs[2] + 1.0 / k_eq)
+    gains = control.dcgain(model.continuous)
+    np.testing.assert_allclose(gains[0, 0], k_s / (springs[0] + k_s), rtol=1e-9)
+    # the wire's height: F = -w (chain in series with k_eq)
+    k_chain = 1.0 / sum(1.0 / k for k in springs)
+    np.testing.assert_allclose(gains[0, 1], -k_eq * k_chain / (k_eq + k_chain), rtol=1e-9)
+    # the wire spring is the simulator's static stiffness (1 / elasticity) averaged over the span
+    x, k = model.stiffness_along_span
+    assert 0.5 * k.max() < model.wire_stiffness_n_per_m < k.max()
+    assert 1.0 / (k.max() * 1e-3) == pytest.approx(min(1e3 / k), rel=1e-12)  # N/m against mm/N
+    assert model.stiffness_variation() > 0.3  # the published range a = 0.3-0.5 (control-literature.md)
+    with pytest.raises(ValueError, match="wire_stiffness_n_per_m"):
+        model.at_wire_stiffness(-1.0)
+
+
+def test_discrete_filter_matches_python_control_simulation():
+    rng = np.random.default_rng(0)
+    tf = control.c2d(control.tf([0.08, 0.0], [0.02, 1.0]), 0.005, method="tustin")
+    u = rng.normal(size=200)
+    expected = control.forced_response(tf, T=np.arange(200) * 0.005, U=u).outputs
+    f = DiscreteFilter(tf, channels=1)
+    got = []
+    for x in u:
+        got.append(f.output(np.array([x]))[0])
+        f.advance(np.array([x]))
+    np.testing.assert_allclose(got, expected, atol=1e-12)
+
+
+def test_lqr_and_lqg_close_stable_loops_on_the_design_model(model):
+    env = gym.make("pantogym/Pantograph-v0")
+    plant = PlantInfo.of(env)
+    a, b = np.asarray(model.discrete.A), np.asarray(model.discrete.B)[:, :1]
+    assert np.all(np.abs(np.linalg.eigvals(a - b @ lqr_gain(model, plant))) < 1.0)
+    zero = type("OP", (), {"states": np.zeros((1, 6)), "contact_force_n": np.zeros(1)})()
+    lqg = LQGController(plant, model, zero, authority_harmonics(model))
+    # separation: the loop of the augmented model is stable if controller and estimator are
+    assert np.all(np.abs(np.linalg.eigvals(lqg.a - lqg.b @ lqg.gain)) < 1.0)
+    assert np.all(np.abs(np.linalg.eigvals(lqg.a - lqg.kalman @ lqg.c)) < 1.0)
+
+
+def test_pid_integral_stops_at_the_force_limit():
+    env = gym.make("pantogym/Pantograph-v0")
+    plant = PlantInfo.of(env)
+    pid = PIDController(plant, PIDGains(kp=0.0, ki_per_s=50.0, kd_s=0.0))
+    obs = np.zeros(9, dtype=np.float32)  # measured force 0: a large positive error
+    obs[8] = 1.0
+    commands = [pid.force_command_n(obs)[0] for _ in range(200)]
+    assert commands[-1] > plant.force_limit_n  # saturated
+    assert commands[-1] < plant.force_limit_n + 50.0 * plant.force_reference_n * plant.control_period_s  # and no further
+    assert pid(obs)[0] == 1.0
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_every_controller_runs_an_episode_in_every_env(env_id, model):
+    # fixed gains and coefficients: this checks the controllers' plumbing, not their tuning
+    make = lambda **kw: gym.make(env_id, **kw)  # noqa: E731
+    op = operating_point(make, 0)
+    controllers = [
+        (PassiveController, {}),
+        (lambda p: PIDController(p, PIDGains(0.3, 0.0, 0.08, 0.05)), {}),
+        (lambda p: LQRController(p, model, op), {"observation": "pantograph"}),
+        (lambda p: ScheduledLQRController(p, model, op), {"observation": "pantograph"}),
+        (lambda p: LQGController(p, model, op, 3), {}),
+        (lambda p: SpanFeedforward(p, np.full((p.n_controlled, 2), 5.0 + 0j)), {}),
+    ]
+    for factory, kwargs in controllers:
+        env = make(**kwargs)
+        controller = factory(PlantInfo.of(env))
+        obs, _ = env.reset(seed=0)
+        controller.reset()
+        terminated = truncated = False
+        while not (terminated or truncated):
+            action = controller(obs)
+            assert env.action_space.contains(action), (controller.name, action)
+            obs, _, terminated, truncated, info = env.step(action)
+        assert not terminated, controller.name
+        assert all(np.isfinite(s["sigma"]) for s in info["statistics"])
+
+
+def test_comparison_json_has_every_row():
+    cmd = [sys.executable, "-m", "pantogym.cli", "compare", "--controllers", "passive", "lqr", "lqg", "--speeds", "300",
+           "--catenaries", "en50318-2002", "--seeds", "1", "--no-robustness", "--json"]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
+    assert done.returncode == 0, done.stderr
+    rows = json.loads(done.stdout)
+    # single env: 3 controllers; dual case: 3 controllers x 2 pantographs
+    assert len(rows) == 3 + 6
+    required = {"controller", "catenary", "speed_kmh", "actuator", "seeds", "sigma", "fm", "stat_min", "max", "loss_pct",
+                "rms_actuator_n", "sigma_change_pct", "band_share", "bound_sigma"}  # fmt: skip
+    for row in rows:
+        assert required <= set(row), required - set(row)
+        assert set(row["band_share"]) == {"0-2 Hz", "2-5 Hz", "5-10 Hz", "10-20 Hz"}
+        assert 0.9 < sum(row["band_share"].values()) <= 1.0 + 1e-9
+        assert row["seeds"] == [1000]
+    passive = [r for r in rows if r["controller"] == "passive"]
+    assert all(r["sigma_change_pct"] == 0.0 for r in passive)
+    assert all(0 < r["bound_sigma"] < r["sigma"] for r in passive)
