@@ -332,6 +332,9 @@ class PantographConfig:
 # ----------------------------------------------------------------------------------------------
 
 
+ACTUATOR_TARGETS = ("frame", "head")
+
+
 @dataclass(frozen=True)
 class ActuatorConfig:
     """An actuator force on a pantograph mass: first-order lag, force and rate limits, transport delay."""
@@ -341,11 +344,15 @@ class ActuatorConfig:
     force_limit_n: float = _f(_positive, doc="force limit (+/-) in N; the normalised command is scaled to it")
     rate_limit_n_per_s: float = _f(_positive, doc="slew-rate limit in N/s")
     delay_s: float = _f(_non_negative, default=0.0, doc="transport delay of the command in s")
+    applied_to: str = _f(
+        None, default="frame", doc='mass the force acts on: "frame" (the one the pantograph config names) or "head" (the last mass)'
+    )
     description: str = _f(None, default="", doc="what this config describes and where it comes from")
     source: str = _f(None, default="<code>", doc="file the config was loaded from")
 
     def _validate(self) -> None:
-        """No rule across fields: each field's own rule is checked on loading."""
+        if self.applied_to not in ACTUATOR_TARGETS:
+            raise ConfigError(f"{self.source}: applied_to: must be one of {ACTUATOR_TARGETS}, got {self.applied_to!r}")
 
 
 # ----------------------------------------------------------------------------------------------

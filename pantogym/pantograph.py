@@ -26,6 +26,8 @@ class PantographModel:
         mass, stiffness, damping: (n_m, n_m) matrices in kg, N/m, N s/m.
         static_force_n: (n_m,) uplift force (static + aerodynamic at the speed) on its mass, in N.
         actuator_mass: index of the mass the actuator force acts on.
+        frame_mass: index of the frame mass the config names for the actuator (what the envs observe
+            as the frame, wherever the actuator acts).
         contact_stiffness_n_per_m: penalty contact spring.
     """
 
@@ -35,6 +37,7 @@ class PantographModel:
     damping: np.ndarray
     static_force_n: np.ndarray
     actuator_mass: int
+    frame_mass: int
     contact_stiffness_n_per_m: float
 
     @property
@@ -57,8 +60,11 @@ class PantographModel:
         return z, float(force)
 
 
-def build_pantograph_model(pantograph: str | os.PathLike[str] | PantographConfig, speed_kmh: float) -> PantographModel:
-    """Matrices of the pantograph chain and its uplift force at ``speed_kmh``."""
+def build_pantograph_model(
+    pantograph: str | os.PathLike[str] | PantographConfig, speed_kmh: float, *, actuator_on: str = "frame"
+) -> PantographModel:
+    """Matrices of the pantograph chain and its uplift force at ``speed_kmh``; the actuator acts on
+    the mass the config names (``actuator_on="frame"``) or on the head (``"head"``)."""
     config = load_pantograph(pantograph)
     n_m = len(config.masses)
     mass = np.diag([m.mass_kg for m in config.masses])
@@ -79,6 +85,7 @@ def build_pantograph_model(pantograph: str | os.PathLike[str] | PantographConfig
         stiffness=stiffness,
         damping=damping,
         static_force_n=static_force,
-        actuator_mass=config.mass_index(config.actuator_applied_to),
+        actuator_mass=n_m - 1 if actuator_on == "head" else config.mass_index(config.actuator_applied_to),
+        frame_mass=config.mass_index(config.actuator_applied_to),
         contact_stiffness_n_per_m=config.contact_stiffness_n_per_m,
     )

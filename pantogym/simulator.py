@@ -123,6 +123,8 @@ class Simulator:
             contact wire's static height (m) that the pantograph meets, e.g. installation errors and
             wear [A: it changes the contact geometry only, not the wire's dynamics or its static
             forces].
+        actuator_on: the mass the actuator forces act on: ``"frame"`` (the one the pantograph config
+            names) or ``"head"``.
     """
 
     def __init__(
@@ -140,12 +142,15 @@ class Simulator:
         record: bool = True,
         allow_supercritical: bool = False,
         height_irregularity: Callable[[np.ndarray], np.ndarray] | None = None,
+        actuator_on: str = "frame",
     ) -> None:
         self._init_args = dict(
             catenary=catenary, pantograph=pantograph, speed_kmh=speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m,
             start_m=start_m, dt_s=dt_s, model=model, cutoff_hz=cutoff_hz, record=record, allow_supercritical=allow_supercritical,
-            height_irregularity=height_irregularity,
+            height_irregularity=height_irregularity, actuator_on=actuator_on,
         )  # fmt: skip
+        if actuator_on not in ("frame", "head"):
+            raise ValueError(f"actuator_on must be 'frame' or 'head', got {actuator_on!r}")
         if model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
         if dt_s is None:
@@ -159,7 +164,7 @@ class Simulator:
         self.model = model
         self.catenary: CatenaryModel = build_catenary_model(catenary)
         self.modal: ModalCatenary | None = build_modal_catenary(self.catenary, cutoff_hz=cutoff_hz) if model == "modal" else None
-        self.pantograph: PantographModel = build_pantograph_model(pantograph, speed_kmh)
+        self.pantograph: PantographModel = build_pantograph_model(pantograph, speed_kmh, actuator_on=actuator_on)
         config = self.catenary.config
         wave_kmh = config.wave_speed_m_per_s * 3.6
         if speed_kmh >= wave_kmh and not allow_supercritical:

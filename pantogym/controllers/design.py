@@ -4,7 +4,8 @@ States (deviations from a static equilibrium): the displacement of every pantogr
 the roof up, the head last), their velocities (m/s), the actuator force (N). Inputs: the actuator
 command (N) and the contact wire's height at the contact point (m, a disturbance: the span-periodic
 wire motion the pantograph meets). Outputs: the contact force (N), head displacement and velocity,
-actuated-mass displacement and velocity, actuator force: the quantities the env measures.
+frame displacement and velocity, actuator force: the quantities the env measures. The actuator's
+force acts on the frame or the head, as its config says.
 
 The catenary is an equivalent spring at the contact: the wire's static stiffness (1 / the static
 elasticity of the simulator's own catenary model, over a span in the middle of the evaluation
@@ -44,7 +45,8 @@ class DesignModel:
     speed_m_per_s: float
     stiffness_along_span: tuple[np.ndarray, np.ndarray]  # (x in the span in m, static wire stiffness in N/m)
     n_masses: int
-    actuated_mass: int
+    actuated_mass: int  # where the actuator force acts
+    frame_mass: int  # the frame the env observes
     force_limit_n: float
     pantograph_model: PantographModel
     actuator: ActuatorConfig
@@ -76,7 +78,7 @@ class DesignModel:
 
 def _matrices(pan, k_eq: float, time_constant_s: float) -> tuple[np.ndarray, ...]:
     n_m = pan.n_masses
-    head, act = n_m - 1, pan.actuator_mass
+    head, act, frame = n_m - 1, pan.actuator_mass, pan.frame_mass
     stiffness = pan.stiffness.copy()
     stiffness[head, head] += k_eq
     m_inv = np.linalg.inv(pan.mass)
@@ -95,8 +97,8 @@ def _matrices(pan, k_eq: float, time_constant_s: float) -> tuple[np.ndarray, ...
     c[0, head], d[0, 1] = k_eq, -k_eq  # contact force = k_eq (z_head - w)
     c[1, head] = 1.0
     c[2, n_m + head] = 1.0
-    c[3, act] = 1.0
-    c[4, n_m + act] = 1.0
+    c[3, frame] = 1.0
+    c[4, n_m + frame] = 1.0
     c[5, 2 * n_m] = 1.0
     return a, b, c, d
 
@@ -113,8 +115,8 @@ def design_model(
     """The design model of a plant; ``wire_stiffness_n_per_m`` overrides the span's mean stiffness
     (for gain scheduling at a position in the span)."""
     cat = build_catenary_model(catenary)
-    pan = build_pantograph_model(pantograph, speed_kmh)
     act = load_actuator(actuator)
+    pan = build_pantograph_model(pantograph, speed_kmh, actuator_on=act.applied_to)
     supports = np.array(cat.config.support_positions_m)
     start, end = cat.config.evaluation_range_m
     middle = 0.5 * (start + end)
@@ -135,7 +137,7 @@ def _build(pan: PantographModel, act: ActuatorConfig, k_w: float, control_period
     a, b, c, d = _matrices(pan, k_eq, act.time_constant_s)
     names = [m.name for m in pan.config.masses]
     states = [f"z_{n}" for n in names] + [f"v_{n}" for n in names] + ["actuator_force"]
-    outputs = ["contact_force", "z_head", "v_head", "z_actuated", "v_actuated", "actuator_force"]
+    outputs = ["contact_force", "z_head", "v_head", "z_frame", "v_frame", "actuator_force"]
     continuous = control.ss(a, b, c, d, inputs=["actuator_command", "wire_height"], outputs=outputs, states=states)
     discrete = control.c2d(continuous, control_period_s, method="zoh")
     return DesignModel(
@@ -149,6 +151,7 @@ def _build(pan: PantographModel, act: ActuatorConfig, k_w: float, control_period
         stiffness_along_span=stiffness_along_span,
         n_masses=pan.n_masses,
         actuated_mass=pan.actuator_mass,
+        frame_mass=pan.frame_mass,
         force_limit_n=act.force_limit_n,
         pantograph_model=pan,
         actuator=act,

@@ -25,7 +25,7 @@ STATE_WEIGHT = 1e-6  # a small weight on every state keeps the Riccati problem w
 # driven by white noise, about a centimetre in amplitude (the passive uplift's scale).
 DISTURBANCE_DAMPING_RATIO = 0.02
 DISTURBANCE_AMPLITUDE_M = 0.01
-MEASUREMENT_NOISE = {"contact_force": 2.0, "z_head": 1e-4, "v_head": 1e-3, "z_actuated": 1e-4, "v_actuated": 1e-3, "actuator_force": 0.5}
+MEASUREMENT_NOISE = {"contact_force": 2.0, "z_head": 1e-4, "v_head": 1e-3, "z_frame": 1e-4, "v_frame": 1e-3, "actuator_force": 0.5}
 PROCESS_NOISE_N = 5.0  # unmodelled force on each pantograph mass (N, white) [A]
 
 
@@ -145,7 +145,7 @@ class LQGController(Controller):
         n_m = model.n_masses
         self._offsets = np.stack(
             [operating_point.contact_force_n, operating_point.states[:, n_m - 1], operating_point.states[:, 2 * n_m - 1],
-             operating_point.states[:, model.actuated_mass], operating_point.states[:, n_m + model.actuated_mass],
+             operating_point.states[:, model.frame_mass], operating_point.states[:, n_m + model.frame_mass],
              np.zeros(plant.n_controlled)], axis=1,
         )  # fmt: skip
         self.reset()

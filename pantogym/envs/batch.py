@@ -27,8 +27,8 @@ __all__ = ["ControlBatch", "StepReport", "OBSERVATION_PER_PANTOGRAPH", "FAILURE_
 OBSERVATION_PER_PANTOGRAPH = (
     ("head displacement", "m", 0.1),
     ("head velocity", "m/s", 1.0),
-    ("frame displacement (actuated mass)", "m", 0.1),
-    ("frame velocity (actuated mass)", "m/s", 1.0),
+    ("frame displacement", "m", 0.1),
+    ("frame velocity", "m/s", 1.0),
     ("measured contact force / F_ref", "1", 1.0),
     ("actuator force / force limit", "1", 1.0),
     ("speed", "m/s", 100.0),
@@ -113,7 +113,7 @@ class ControlBatch:
         floats[control.P_DT_S] = sim.dt_s
         floats[control.P_FAILURE_HEIGHT_M] = FAILURE_HEIGHT_M
         ints = np.zeros(control.N_INT_PARAMS, dtype=np.int64)
-        ints[control.P_ACTUATED_MASS] = sim.pantograph.actuator_mass
+        ints[control.P_FRAME_MASS] = sim.pantograph.frame_mass
         ints[control.P_FILTERED_REWARD] = int(filtered_reward)
         ints[control.P_STATE_BLOCK] = state_block
         preview = np.asarray(preview_m, dtype=float)

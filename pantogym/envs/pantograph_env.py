@@ -45,7 +45,8 @@ class PantographEnv(gym.Env):
     fraction of the actuator's force limit (default +/-100 N). Actions outside [-1, 1] are clipped;
     NaN or infinite actions raise ``ValueError``. The actuator (default ``configs/actuator/
     frame-20ms.toml``) follows the command with a first-order lag (20 ms), a rate limit (5 kN/s) and
-    an optional transport delay; its force acts on the pantograph mass the pantograph config names.
+    an optional transport delay; its force acts on the pantograph mass the pantograph config names
+    (the frame), or on the head for an actuator config with ``applied_to = "head"``.
 
     ## Observation Space
 
@@ -55,8 +56,8 @@ class PantographEnv(gym.Env):
     |---|---|---|---|
     | 0 | head displacement from the contact wire's height at the supports | m | 0.1 |
     | 1 | head velocity | m/s | 1 |
-    | 2 | frame (actuated mass) displacement | m | 0.1 |
-    | 3 | frame (actuated mass) velocity | m/s | 1 |
+    | 2 | frame displacement (the mass the pantograph config names for the actuator) | m | 0.1 |
+    | 3 | frame velocity | m/s | 1 |
     | 4 | measured contact force / F_ref: first-order low-pass at ``sensor_bandwidth_hz`` plus | 1 | 1 |
     |   | Gaussian noise of standard deviation ``sensor_noise_n`` (default 2 N) | | |
     | 5 | actuator force / force limit | 1 | 1 |
@@ -169,6 +170,7 @@ class PantographEnv(gym.Env):
             catenary=catenary, pantograph=pantograph, speed_kmh=speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m, model=model
         )
         self.actuator_config = load_actuator(actuator)
+        self._simulator_args["actuator_on"] = self.actuator_config.applied_to
         self._sim = self._new_simulator()  # validates the configs and the speed now, not at reset
         self.n_pantographs = self._sim.n_pantographs
         self.controlled = np.arange(self.n_pantographs) if controlled == "all" else np.array([self.n_pantographs - 1])

@@ -128,7 +128,7 @@ class RandomizedPantographEnv(PantographEnv):
         actuator = dataclasses.replace(self._actuator_config, time_constant_s=self._actuator_config.time_constant_s * lag_scale)
         sim = Simulator(
             catenary, pantograph, speed, n_pantographs=self._simulator_args["n_pantographs"], spacing_m=self._simulator_args["spacing_m"],
-            model=self._simulator_args["model"], record=True, height_irregularity=irregularity,
+            model=self._simulator_args["model"], record=True, height_irregularity=irregularity, actuator_on=actuator.applied_to,
         )  # fmt: skip
         self.actuator_config = actuator
         self._sim = sim

@@ -40,7 +40,7 @@ P_DT_S = 8
 P_FAILURE_HEIGHT_M = 9
 N_FLOAT_PARAMS = 10
 # env_params[2], the integer scalars
-P_ACTUATED_MASS = 0  # index of the mass the actuator pushes
+P_FRAME_MASS = 0  # index of the frame mass the observation reports
 P_FILTERED_REWARD = 1  # 1: the reward sees the 20 Hz low-passed force, 0: the raw force
 P_STATE_BLOCK = 2  # after the measured block: 0 nothing, 1 every pantograph mass, 2 those and the catenary's state
 N_INT_PARAMS = 3
@@ -82,7 +82,7 @@ def observe(env_state, sim_state, env_params, noise_n, obs):
     actuator_force, _, _, _, sensor_state, _ = env_state
     z, zv = sim_state[SIM_Z], sim_state[SIM_ZV]
     head = z.shape[1] - 1
-    actuated = ints[P_ACTUATED_MASS]
+    frame = ints[P_FRAME_MASS]
     time_s = sim_state[SIM_INT_STATE][0] * floats[P_DT_S]
     speed = floats[P_SPEED_M_PER_S]
     n_s = supports.shape[0]
@@ -95,8 +95,8 @@ def observe(env_state, sim_state, env_params, noise_n, obs):
         o = c * block
         obs[o + 0] = z[p, head] / scales[0]
         obs[o + 1] = zv[p, head] / scales[1]
-        obs[o + 2] = z[p, actuated] / scales[2]
-        obs[o + 3] = zv[p, actuated] / scales[3]
+        obs[o + 2] = z[p, frame] / scales[2]
+        obs[o + 3] = zv[p, frame] / scales[3]
         obs[o + 4] = (sensor_state[p] + noise_n[p]) / floats[P_FORCE_REFERENCE_N] / scales[4]
         obs[o + 5] = actuator_force[p] / floats[P_FORCE_LIMIT_N] / scales[5]
         obs[o + 6] = speed / scales[6]
