@@ -176,7 +176,7 @@ def _cmd_agreement(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .comparison import markdown_tables, run_comparison  # python-control only here
+    from .comparison import authority_markdown, markdown_tables, run_comparison  # python-control only here
 
     def progress(label: str) -> None:
         print(f"  {label}", file=sys.stderr, flush=True)
@@ -188,7 +188,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         n_seeds=args.seeds, dual=not args.no_dual, robustness=not args.no_robustness, progress=None if args.json else progress,
     )  # fmt: skip
     rows = result["rows"]
-    table = markdown_tables(rows)
+    table = "Control authority (passive runs, design model)\n\n" + authority_markdown(rows) + "\n" + markdown_tables(rows)
     if args.out:
         from .plotting import plot_comparison
 

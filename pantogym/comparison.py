@@ -38,6 +38,13 @@ CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "feedforward", "
 PID_GRID = {"kp": (0.3, 0.6, 1.0), "kd_s": (0.04, 0.08, 0.16), "tf_s": (0.01, 0.02, 0.05)}
 PID_INTEGRAL_TRIALS_PER_S = (0.5, 2.0, 8.0)
 PID_TUNING_SEEDS = 2  # training runs per gain set: the derivative makes single runs noise-sensitive
+# LQR / LQG: the force deviation (share of F_ref) that costs as much as the full actuator force,
+# picked on the training seeds like the PID's gains
+FORCE_SHARE_TRIALS = (0.025, 0.05, 0.1, 0.2, 0.4)
+# A design must lower the actual maximum by this share on the training seeds [A: the maximum is an
+# extreme value; between seeds of the same gains it scatters by about 1 %], so that a design
+# accepted in training does not raise it on the evaluation seeds.
+MAX_MARGIN = 0.01
 ROBUSTNESS_VARIANTS = {
     "tension -10 %": {"tension_scale": 0.9},
     "tension +10 %": {"tension_scale": 1.1},
@@ -108,12 +115,12 @@ def operating_point(make_env: Callable[..., gym.Env], seed: int) -> OperatingPoi
 
 
 def _score(result: EpisodeResult, passive: EpisodeResult) -> float:
-    """Mean sigma of the controlled pantographs; infinite if the run raised the actual maximum or the
-    loss of contact of any pantograph against passive, or ended early."""
+    """Mean sigma of the controlled pantographs; infinite if the run did not lower the actual maximum
+    by MAX_MARGIN, raised the loss of contact of any pantograph against passive, or ended early."""
     if result.terminated:
         return float("inf")
     for mine, theirs in zip(result.statistics, passive.statistics):
-        if mine["max"] > theirs["max"] or mine["loss_pct"] > theirs["loss_pct"]:
+        if mine["max"] > (1.0 - MAX_MARGIN) * theirs["max"] or mine["loss_pct"] > theirs["loss_pct"]:
             return float("inf")
     return float(np.mean([s["sigma"] for s in result.statistics]))
 
@@ -157,6 +164,25 @@ def tune_pid(make_env: Callable[..., gym.Env], seeds: Sequence[int]) -> tuple[PI
         return None, record
     kp, kd, tf, ki = best
     return PIDGains(kp, ki, kd, tf), record
+
+
+def _pick(
+    make_env: Callable[..., gym.Env], env_kwargs: dict[str, Any], candidates: dict[Any, Callable[[PlantInfo], Controller]],
+    seeds: Sequence[int],
+) -> tuple[Any, dict[str, Any]]:  # fmt: skip
+    """The candidate with the lowest mean :func:`_score` on training ``seeds``, or None if none beats passive."""
+    env = make_env(**env_kwargs)
+    plant = PlantInfo.of(env)
+    passives = [run_episode(env, PassiveController(plant), int(s)) for s in seeds]
+    passive_sigma = float(np.mean([_score(p, p) for p in passives]))
+    scores = {}
+    for key, factory in candidates.items():
+        controller = factory(plant)
+        scores[key] = float(np.mean([_score(run_episode(env, controller, int(s)), p) for s, p in zip(seeds, passives)]))
+    env.close()
+    best = min(scores, key=scores.get)
+    record = {"seeds": [int(s) for s in seeds], "passive_sigma": passive_sigma, "scores": {str(k): v for k, v in scores.items()}}
+    return (best if scores[best] < passive_sigma else None), record
 
 
 def effective_bandwidth_hz(model: DesignModel) -> float:
@@ -206,7 +232,7 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
     )
     harmonics = authority_harmonics(model)
     record: dict[str, Any] = {"harmonics": harmonics, "wire_stiffness_n_per_m": model.wire_stiffness_n_per_m,
-                              "stiffness_variation": model.stiffness_variation()}  # fmt: skip
+                              "stiffness_variation": model.stiffness_variation(), "fallbacks": []}  # fmt: skip
     factories: dict[str, tuple[Callable[[PlantInfo], Controller], dict[str, Any]]] = {"passive": (PassiveController, {})}
     needs_op = {"lqr", "lqr-scheduled", "lqg"} & set(controllers)
     op = operating_point(make, training_seeds[0]) if needs_op else None
@@ -216,12 +242,22 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
         record["pid_gains"] = dataclasses.asdict(gains) if gains else None
     if "pid" in controllers:
         factories["pid"] = ((lambda p: PIDController(p, gains)) if gains else PassiveController, {})
-    if "lqr" in controllers:
-        factories["lqr"] = (lambda p: LQRController(p, model, op), LQRController.env_kwargs)
-    if "lqr-scheduled" in controllers:
-        factories["lqr-scheduled"] = (lambda p: ScheduledLQRController(p, model, op), ScheduledLQRController.env_kwargs)
-    if "lqg" in controllers:
-        factories["lqg"] = (lambda p: LQGController(p, model, op, harmonics), {})
+        if gains is None:
+            record["fallbacks"].append("pid")
+    linear = {
+        "lqr": lambda share: lambda p: LQRController(p, model, op, share),
+        "lqr-scheduled": lambda share: lambda p: ScheduledLQRController(p, model, op, share),
+        "lqg": lambda share: lambda p: LQGController(p, model, op, harmonics, share),
+    }
+    for name, build in linear.items():
+        if name in controllers:
+            env_kwargs = {"observation": "pantograph"} if name.startswith("lqr") else {}
+            candidates = {share: build(share) for share in FORCE_SHARE_TRIALS}
+            share, record[f"{name}_tuning"] = _pick(make, env_kwargs, candidates, training_seeds[:PID_TUNING_SEEDS])
+            record[f"{name}_force_share"] = share
+            factories[name] = (build(share) if share is not None else PassiveController, env_kwargs)
+            if share is None:
+                record["fallbacks"].append(name)
     for name, feedback in (("feedforward", None), ("pid+feedforward", (lambda p: PIDController(p, gains)) if gains else None)):
         if name in controllers:
             learned, sigmas = learn_span_feedforward(make, model, training_seeds[PID_TUNING_SEEDS:], feedback=feedback)
@@ -283,6 +319,7 @@ def compare_case(
                 row["sigma_change_pct"] = 100.0 * (row["sigma"] / passive[p]["sigma"] - 1.0)
                 row["raises_max"] = bool(row["max"] > passive[p]["max"] + 1e-9)
                 row["raises_loss"] = bool(row["loss_pct"] > passive[p]["loss_pct"] + 1e-9)
+                row["passive_fallback"] = name in design.record["fallbacks"]  # no design beat passive in training
                 rows.append(row)
     record = {**design.record, "effective_bandwidth_hz": bandwidth, "wall_s": time.perf_counter() - started}
     if keep_traces:
@@ -365,8 +402,39 @@ def markdown_tables(rows: Sequence[dict[str, Any]]) -> str:
         for r in rows:
             if (r["env"], r["catenary"], r["speed_kmh"], r["actuator"], r["plant"], r["pantograph"]) == key:
                 flags = [f for f, on in (("raises max", r["raises_max"]), ("raises loss", r["raises_loss"]),
-                                          ("left the wire", r["terminated_episodes"] > 0)) if on]  # fmt: skip
+                                          ("left the wire", r["terminated_episodes"] > 0),
+                                          ("passive: no design beat passive in training", r["passive_fallback"])) if on]  # fmt: skip
                 cells = [fmt.format(r[k]) for k, _, fmt in TABLE_COLUMNS]
                 out.append("| " + " | ".join(cells) + " | " + (", ".join(flags) or "") + " |")
         out.append("")
     return "\n".join(out)
+
+
+AUTHORITY_FREQUENCIES_HZ = (1.0, 3.5, 7.5, 15.0)  # one in each of FORCE_BANDS_HZ
+
+
+def authority_markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """Control authority per evaluated configuration: the passive variance split over the bands,
+    the design model's command-to-force gain (over its static value) in each band, the effective
+    bandwidth and the bound it gives."""
+    lines = [
+        "| case | actuator | passive sigma (N) | variance share 0-2 / 2-5 / 5-10 / 10-20 Hz | gain at 1 / 3.5 / 7.5 / 15 Hz | "
+        "effective bandwidth (Hz) | bound sigma (N) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    seen = set()
+    for r in rows:
+        key = (r["env"], r["catenary"], r["speed_kmh"], r["actuator"], r["pantograph"])
+        if r["controller"] != "passive" or r["plant"] != "nominal" or key in seen:
+            continue
+        seen.add(key)
+        model = design_model(r["catenary"], PANTOGRAPH_OF[r["catenary"]], r["speed_kmh"], actuator=r["actuator"])
+        gains = np.abs(model.gain_actuator_to_force(np.array((0.0, *AUTHORITY_FREQUENCIES_HZ))))
+        shares = " / ".join(f"{100 * v:.0f} %" for v in r["band_share"].values())
+        relative = " / ".join(f"{g / gains[0]:.2f}" for g in gains[1:])
+        case = f"{r['env'].split('/')[1]} {r['catenary']} {r['speed_kmh']:g} km/h"
+        if "Dual" in r["env"]:
+            case += f" pantograph {r['pantograph']}"
+        lines.append(f"| {case} | {r['actuator']} | {r['sigma']:.2f} | {shares} | {relative} | {effective_bandwidth_hz(model):.1f} | "
+                     f"{r['bound_sigma']:.1f} |")  # fmt: skip
+    return "\n".join(lines) + "\n"

@@ -17,6 +17,7 @@ from pantogym.config import (
     available_configs,
     config_dir,
     config_hash,
+    load_actuator,
     load_catenary,
     load_pantograph,
 )
@@ -323,6 +324,11 @@ def test_uplift_applied_to_no_mass(tmp_path: Path) -> None:
 def test_actuator_applied_to_no_mass(tmp_path: Path) -> None:
     path = _edited(tmp_path, "pantograph", 'actuator_applied_to = "frame"', 'actuator_applied_to = "bogie"')
     _assert_names(_error(load_pantograph, path), path, "actuator_applied_to", "must name one of the masses", "bogie")
+
+
+def test_actuator_target_must_be_frame_or_head(tmp_path: Path) -> None:
+    path = _edited(tmp_path, "actuator", 'applied_to = "frame"', 'applied_to = "roof"', name="frame-20ms")
+    _assert_names(_error(load_actuator, path), path, "applied_to", "must be one of", "roof")
 
 
 def test_duplicate_mass_names(tmp_path: Path) -> None:

@@ -1,8 +1,9 @@
 """LQR on the design model (full state), gain-scheduled along the span, and LQG (Kalman filter on
 the measured outputs, with the span-periodic wire motion as a modelled disturbance).
 
-Weights by Bryson's rule [A]: a contact-force deviation of ``FORCE_DEVIATION_SHARE`` of F_ref costs as
-much as the full actuator force. Deviations are taken from an operating point: the mean of each
+Weights by Bryson's rule: a contact-force deviation of ``force_share`` times F_ref costs as much as
+the full actuator force (the one design parameter; ``pantogym.comparison`` picks it on training
+seeds, default ``FORCE_DEVIATION_SHARE`` [A]). Deviations are taken from an operating point: the mean of each
 measured quantity over a passive run on a training seed (``OperatingPoint``).
 """
 
@@ -38,16 +39,16 @@ class OperatingPoint:
     contact_force_n: np.ndarray  # (n_controlled,)
 
 
-def _weights(model: DesignModel, plant: PlantInfo, c_force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    q = np.outer(c_force, c_force) / (FORCE_DEVIATION_SHARE * plant.force_reference_n) ** 2 + STATE_WEIGHT * np.eye(len(c_force))
+def _weights(plant: PlantInfo, c_force: np.ndarray, force_share: float) -> tuple[np.ndarray, np.ndarray]:
+    q = np.outer(c_force, c_force) / (force_share * plant.force_reference_n) ** 2 + STATE_WEIGHT * np.eye(len(c_force))
     r = np.array([[1.0 / plant.force_limit_n**2]])
     return q, r
 
 
-def lqr_gain(model: DesignModel, plant: PlantInfo) -> np.ndarray:
+def lqr_gain(model: DesignModel, plant: PlantInfo, force_share: float = FORCE_DEVIATION_SHARE) -> np.ndarray:
     """Discrete LQR gain (1, n_states) on the design model's pantograph and actuator states."""
     sys = model.discrete
-    q, r = _weights(model, plant, np.asarray(sys.C[0]).ravel())
+    q, r = _weights(plant, np.asarray(sys.C[0]).ravel(), force_share)
     gain, _, _ = control.dlqr(sys.A, sys.B[:, :1], q, r)
     return np.asarray(gain)
 
@@ -58,9 +59,11 @@ class LQRController(Controller):
     name = "lqr"
     env_kwargs = {"observation": "pantograph"}
 
-    def __init__(self, plant: PlantInfo, model: DesignModel, operating_point: OperatingPoint) -> None:
+    def __init__(
+        self, plant: PlantInfo, model: DesignModel, operating_point: OperatingPoint, force_share: float = FORCE_DEVIATION_SHARE
+    ) -> None:
         super().__init__(plant)
-        self.gain = lqr_gain(model, plant)
+        self.gain = lqr_gain(model, plant, force_share)
         self.operating_point = operating_point
 
     def _state(self, obs: np.ndarray) -> np.ndarray:
@@ -79,12 +82,14 @@ class ScheduledLQRController(LQRController):
     name = "lqr-scheduled"
     SCHEDULE_POINTS = 24
 
-    def __init__(self, plant: PlantInfo, model: DesignModel, operating_point: OperatingPoint) -> None:
-        super().__init__(plant, model, operating_point)
+    def __init__(
+        self, plant: PlantInfo, model: DesignModel, operating_point: OperatingPoint, force_share: float = FORCE_DEVIATION_SHARE
+    ) -> None:
+        super().__init__(plant, model, operating_point, force_share)
         x, stiffness = model.stiffness_along_span
         self.phases = np.linspace(0.0, 2.0 * np.pi, self.SCHEDULE_POINTS + 1)
         points = np.interp(self.phases / (2.0 * np.pi) * model.span_length_m, x, stiffness)
-        self.gains = np.array([lqr_gain(model.at_wire_stiffness(float(k)), plant)[0] for k in points])
+        self.gains = np.array([lqr_gain(model.at_wire_stiffness(float(k)), plant, force_share)[0] for k in points])
 
     def force_command_n(self, obs: np.ndarray) -> np.ndarray:
         phase = Measurements.decode(obs, self.plant).span_phase_rad
@@ -126,7 +131,10 @@ class LQGController(Controller):
 
     name = "lqg"
 
-    def __init__(self, plant: PlantInfo, model: DesignModel, operating_point: OperatingPoint, harmonics: int) -> None:
+    def __init__(
+        self, plant: PlantInfo, model: DesignModel, operating_point: OperatingPoint, harmonics: int,
+        force_share: float = FORCE_DEVIATION_SHARE,
+    ) -> None:  # fmt: skip
         super().__init__(plant)
         self.operating_point = operating_point
         a, b, g, c = _disturbance_augmented(model, harmonics)
@@ -140,7 +148,7 @@ class LQGController(Controller):
         qn = np.diag(np.concatenate([np.full(model.n_masses, PROCESS_NOISE_N**2 / plant.control_period_s), disturbance_q]))
         rn = np.diag([MEASUREMENT_NOISE[name] ** 2 for name in model.continuous.output_labels])
         self.kalman, _, _ = control.dlqe(self.a, g_d, self.c, qn, rn)
-        q, r = _weights(model, plant, self.c[0])
+        q, r = _weights(plant, self.c[0], force_share)
         self.gain, _, _ = control.dlqr(self.a, self.b, q, r)
         n_m = model.n_masses
         self._offsets = np.stack(
