@@ -16,6 +16,7 @@ setup: $(BIN)/.installed
 
 run: setup
 	$(BIN)/pantogym validate
+	$(BIN)/pantogym compare --out agents/results
 
 test: setup
 	$(BIN)/ruff check pantogym tests agents

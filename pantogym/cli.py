@@ -179,13 +179,14 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .comparison import authority_markdown, markdown_tables, run_comparison  # python-control only here
 
     def progress(label: str) -> None:
-        print(f"  {label}", file=sys.stderr, flush=True)
+        print(f"  done: {label}", file=sys.stderr, flush=True)
 
     from .comparison import CONTROLLERS
 
     result = run_comparison(
         controllers=args.controllers or CONTROLLERS, speeds_kmh=args.speeds, catenaries=args.catenaries, actuators=args.actuators,
-        n_seeds=args.seeds, dual=not args.no_dual, robustness=not args.no_robustness, progress=None if args.json else progress,
+        n_seeds=args.seeds, dual=not args.no_dual, robustness=not args.no_robustness, workers=args.workers,
+        progress=None if args.json else progress,
     )  # fmt: skip
     rows = result["rows"]
     table = "Control authority (passive runs, design model)\n\n" + authority_markdown(rows) + "\n" + markdown_tables(rows)
@@ -328,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=3, help="evaluation seeds per row (1000, 1001, ...)")
     p.add_argument("--no-dual", action="store_true", help="skip the dual-pantograph case")
     p.add_argument("--no-robustness", action="store_true", help="skip the off-design block")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes running the cases (default: one per core)")
     p.add_argument("--out", help="directory for comparison.json, comparison.md and the figures")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     p.set_defaults(func=_cmd_compare)

@@ -38,9 +38,11 @@ CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "feedforward", "
 PID_GRID = {"kp": (0.3, 0.6, 1.0), "kd_s": (0.04, 0.08, 0.16), "tf_s": (0.01, 0.02, 0.05)}
 PID_INTEGRAL_TRIALS_PER_S = (0.5, 2.0, 8.0)
 PID_TUNING_SEEDS = 2  # training runs per gain set: the derivative makes single runs noise-sensitive
+PID_REFINE_STEPS = 3  # at most this many doublings or halvings per gain and pass
+PID_MIN_GAIN = 0.01  # [A] a step must improve the score by this share, not chase the runs' scatter
 # LQR / LQG: the force deviation (share of F_ref) that costs as much as the full actuator force,
 # picked on the training seeds like the PID's gains
-FORCE_SHARE_TRIALS = (0.025, 0.05, 0.1, 0.2, 0.4)
+FORCE_SHARE_TRIALS = (0.025, 0.05, 0.1, 0.2, 0.4, 0.8)
 # A design must lower the actual maximum by this share on the training seeds [A: the maximum is an
 # extreme value; between seeds of the same gains it scatters by about 1 %], so that a design
 # accepted in training does not raise it on the evaluation seeds.
@@ -128,9 +130,9 @@ def _score(result: EpisodeResult, passive: EpisodeResult) -> float:
 def tune_pid(make_env: Callable[..., gym.Env], seeds: Sequence[int]) -> tuple[PIDGains | None, dict[str, Any]]:
     """PID gains by search on training ``seeds`` (mean score, :func:`_score`): the grid
     ``PID_GRID`` with no integral action, then from its best point kp, kd and the derivative filter
-    each doubled or halved while that improves (the grid's edge is not a limit), then the integral
-    gains ``PID_INTEGRAL_TRIALS_PER_S``. Returns the best gains (None if none beats passive) and
-    the search's record."""
+    each doubled or halved while that improves by PID_MIN_GAIN (the grid's edge is not a limit; at
+    most PID_REFINE_STEPS steps a pass), then the integral gains ``PID_INTEGRAL_TRIALS_PER_S``.
+    Returns the best gains (None if none beats passive) and the search's record."""
     env = make_env()
     plant = PlantInfo.of(env)
     passives = [run_episode(env, PassiveController(plant), int(s)) for s in seeds]
@@ -149,13 +151,13 @@ def tune_pid(make_env: Callable[..., gym.Env], seeds: Sequence[int]) -> tuple[PI
     best = min(tried, key=tried.get)
     for axis in (0, 1, 2, 0, 1, 2):
         for factor in (2.0, 0.5):
-            while True:
+            for _ in range(PID_REFINE_STEPS):
                 trial = tuple(v * factor if i == axis else v for i, v in enumerate(best))
-                if score(trial) >= tried[best]:
+                if score(trial) >= (1.0 - PID_MIN_GAIN) * tried[best]:
                     break
                 best = trial
     for ki in PID_INTEGRAL_TRIALS_PER_S:
-        if score((*best[:3], ki)) < tried[best]:
+        if score((*best[:3], ki)) < (1.0 - PID_MIN_GAIN) * tried[best]:
             best = (*best[:3], ki)
     env.close()
     searched = [{"kp": kp, "kd_s": kd, "tf_s": tf, "ki_per_s": ki, "sigma": v} for (kp, kd, tf, ki), v in tried.items()]
@@ -262,7 +264,12 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
         if name in controllers:
             learned, sigmas = learn_span_feedforward(make, model, training_seeds[PID_TUNING_SEEDS:], feedback=feedback)
             record[f"{name}_learning_sigma"] = sigmas
-            factories[name] = ((lambda p, c=learned.coefficients, f=feedback: _feedforward(p, c, f)), {})
+            factory = lambda p, c=learned.coefficients, f=feedback: _feedforward(p, c, f)  # noqa: E731
+            # the learned controller is checked like the others on the tuning seeds
+            kept, record[f"{name}_check"] = _pick(make, {}, {"learned": factory}, training_seeds[:PID_TUNING_SEEDS])
+            factories[name] = (factory if kept else PassiveController, {})
+            if not kept:
+                record["fallbacks"].append(name)
     return CaseDesign(model, factories, record)
 
 
@@ -331,6 +338,20 @@ def compare_case(
 PANTOGRAPH_OF = {"en50318-2002": "en50318-2002", "benchmark-2015": "benchmark-2015"}
 
 
+def _run_job(job: tuple) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
+    """One case of the comparison (a top-level function: worker processes run it)."""
+    env_id, catenary, speed, actuator, variants, controllers, seeds, trace_case = job
+    kwargs = {"catenary": catenary, "pantograph": PANTOGRAPH_OF[catenary], "speed_kmh": float(speed), "actuator": actuator}
+    label = f"{env_id.split('/')[1]} {catenary} {speed:g} km/h {actuator}" + (" robustness" if variants else "")
+    keep = variants is None and env_id == "pantogym/Pantograph-v0" and (catenary, float(speed)) == trace_case
+    case_rows, record = compare_case(env_id, kwargs, controllers, seeds, TRAINING_SEEDS, variants=variants, keep_traces=keep)
+    if variants:  # the nominal rows of this case are in the table already
+        case_rows = [r for r in case_rows if r["plant"] != "nominal"]
+    for row in case_rows:
+        row.update(env=env_id, catenary=catenary, speed_kmh=float(speed), actuator=actuator)
+    return label, case_rows, record
+
+
 def run_comparison(
     *,
     controllers: Sequence[str] = CONTROLLERS,
@@ -341,37 +362,51 @@ def run_comparison(
     dual: bool = True,
     robustness: bool = True,
     trace_case: tuple[str, float] = ("benchmark-2015", 320.0),
+    workers: int = 1,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """The whole comparison. Returns {"rows": [...], "cases": {...}, "traces": {...}}: one row per
     controller, case and pantograph (the robustness block on the default case, the dual case with
-    both pantographs controlled at 320 km/h on benchmark-2015)."""
+    both pantographs controlled at 320 km/h on benchmark-2015). ``workers`` > 1 runs the cases in
+    that many processes (the results do not depend on it)."""
     unknown = sorted(set(controllers) - set(CONTROLLERS))
     if unknown:
         raise ValueError(f"unknown controllers {unknown}; choose from {list(CONTROLLERS)}")
     for catenary in catenaries:
         if catenary not in PANTOGRAPH_OF:
             raise ValueError(f"catenary {catenary!r} has no evaluation pantograph; choose from {sorted(PANTOGRAPH_OF)}")
-    seeds = EVALUATION_SEEDS[:n_seeds]
-    rows: list[dict[str, Any]] = []
-    cases: dict[str, Any] = {}
-    traces: dict[str, Any] = {}
+    for actuator in actuators:
+        load_actuator(actuator)  # a bad name fails now, not in a worker
+    seeds = tuple(EVALUATION_SEEDS[:n_seeds])
+    controllers = tuple(controllers)
     jobs = [("pantogym/Pantograph-v0", c, v, a, None) for a in actuators for c in catenaries for v in speeds_kmh]
     if dual:
         jobs.append(("pantogym/DualPantograph-v0", "benchmark-2015", 320.0, actuators[0], None))
     if robustness:
         jobs.append(("pantogym/Pantograph-v0", "benchmark-2015", 320.0, actuators[0], ROBUSTNESS_VARIANTS))
-    for env_id, catenary, speed, actuator, variants in jobs:
-        kwargs = {"catenary": catenary, "pantograph": PANTOGRAPH_OF[catenary], "speed_kmh": float(speed), "actuator": actuator}
-        label = f"{env_id.split('/')[1]} {catenary} {speed:g} km/h {actuator}" + (" robustness" if variants else "")
-        if progress:
-            progress(label)
-        keep = variants is None and env_id.endswith("Pantograph-v0") and (catenary, float(speed)) == trace_case
-        case_rows, record = compare_case(env_id, kwargs, controllers, seeds, TRAINING_SEEDS, variants=variants, keep_traces=keep)
-        if variants:  # the nominal rows of this case are already in the table
-            case_rows = [r for r in case_rows if r["plant"] != "nominal"]
-        for row in case_rows:
-            row.update(env=env_id, catenary=catenary, speed_kmh=float(speed), actuator=actuator)
+    jobs = [(*job, controllers, seeds, trace_case) for job in jobs]
+    if workers > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        # spawn: numba's threading layer is not safe across fork
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = [pool.submit(_run_job, job) for job in jobs]
+            done = []
+            for future in futures:
+                done.append(future.result())
+                if progress:
+                    progress(done[-1][0])
+    else:
+        done = []
+        for job in jobs:
+            done.append(_run_job(job))
+            if progress:
+                progress(done[-1][0])
+    rows: list[dict[str, Any]] = []
+    cases: dict[str, Any] = {}
+    traces: dict[str, Any] = {}
+    for label, case_rows, record in done:
         rows.extend(case_rows)
         traces.update({f"{label} {k}": v for k, v in record.pop("traces", {}).items()})
         cases[label] = record
