@@ -8,7 +8,10 @@ imported here):
 * :func:`build_catenary_model`: the static state (dropper positions, lengths, tensions, contact-wire
   height, static elasticity) and FE matrices of a catenary;
 * :mod:`pantogym.metrics`: EN 50317/50318 statistics and EN 50367 checks;
-* Gymnasium ids ``pantogym/Pantograph-v0`` and ``pantogym/DualPantograph-v0``, registered here.
+* Gymnasium ids ``pantogym/Pantograph-v0``, ``pantogym/PantographRandomized-v0`` and
+  ``pantogym/DualPantograph-v0``, registered here;
+* :func:`design_model`: the linear design model (python-control ``StateSpace``), loaded on first use;
+  the classical controllers are in :mod:`pantogym.controllers`.
 """
 
 from .catenary import CatenaryModel, build_catenary_model
@@ -20,6 +23,15 @@ from .simulator import DEFAULT_DT_S, SimulationError, SimulationResult, Simulato
 register_envs()
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    # python-control is imported only when the design model is asked for
+    if name == "design_model":
+        from .controllers.design import design_model
+
+        return design_model
+    raise AttributeError(f"module 'pantogym' has no attribute {name!r}")
 
 __all__ = [
     "CatenaryConfig",

@@ -20,14 +20,14 @@ import numpy as np
 from .config import load_actuator, load_catenary
 from .controllers.base import Controller, Measurements, PassiveController, PlantInfo, pantograph_states
 from .controllers.design import DesignModel, design_model
-from .controllers.feedforward import AUTHORITY_GAIN_RATIO, authority_harmonics, learn_span_feedforward
+from .controllers.feedforward import AUTHORITY_GAIN_RATIO, SpanFeedforward, authority_harmonics, learn_span_feedforward
 from .controllers.lqr import LQGController, LQRController, OperatingPoint, ScheduledLQRController
 from .controllers.pid import PIDController, PIDGains
 from .metrics import FORCE_BANDS_HZ, band_shares
 
 __all__ = [
     "TRAINING_SEEDS", "EVALUATION_SEEDS", "CONTROLLERS", "EpisodeResult", "run_episode", "operating_point", "tune_pid",
-    "effective_bandwidth_hz", "compare_case",
+    "effective_bandwidth_hz", "compare_case", "run_comparison", "markdown_tables", "authority_markdown",
 ]  # fmt: skip
 
 TRAINING_SEEDS = tuple(range(0, 100))
@@ -274,8 +274,6 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
 
 
 def _feedforward(plant: PlantInfo, coefficients: np.ndarray, feedback: Callable[[PlantInfo], Controller] | None) -> Controller:
-    from .controllers.feedforward import SpanFeedforward
-
     return SpanFeedforward(plant, coefficients, feedback(plant) if feedback else None)
 
 
