@@ -89,7 +89,10 @@ def run_episode(
         for p in range(result.n_pantographs):
             args = (result.dt_s, result.position_m[p], result.contact_force_n[p], result.evaluation_range_m)
             above.append(band_shares(*args, bands_hz=((share_above_hz, np.inf),))[0])
-    trace = {"position_m": result.position_m, "contact_force_n": result.contact_force_n, "dt_s": result.dt_s} if keep_trace else {}
+    trace = {}
+    if keep_trace:
+        trace = {"position_m": result.position_m, "contact_force_n": result.contact_force_n, "dt_s": result.dt_s,
+                 "evaluation_range_m": result.evaluation_range_m}  # fmt: skip
     return EpisodeResult(info["statistics"], shares, bool(terminated), above, trace)
 
 

@@ -120,17 +120,28 @@ def plot_comparison(comparison: dict, directory: str | os.PathLike[str]) -> list
     paths = []
     traces = comparison["traces"]
     if traces:
-        fig, ax = plt.subplots(figsize=(11, 4))
-        case = ""
-        for label, trace in traces.items():
-            case, controller = label.rsplit(" ", 1)
-            x, force = trace["position_m"][0], trace["contact_force_n"][0]
-            ax.plot(x, lowpass(force, trace["dt_s"]), lw=0.9, label=controller)
-        ax.set(xlabel="position (m)", ylabel="contact force, 20 Hz (N)", title=case)
-        ax.legend(ncol=4, fontsize=8)
+        labels = list(traces)
+        case = labels[0].rsplit(" ", 1)[0]
+        passive = traces.get(f"{case} passive")
+        others = [label for label in labels if label != f"{case} passive"]
+        start, end = traces[labels[0]]["evaluation_range_m"]
+        fig, axes = plt.subplots(len(others), 1, figsize=(11, 1.6 * len(others) + 0.8), sharex=True, sharey=True, squeeze=False)
+        for ax, label in zip(axes[:, 0], others):
+            controller = label.rsplit(" ", 1)[1]
+            styles = ((passive, {"color": "0.7", "lw": 0.8, "label": "passive"}), (traces[label], {"lw": 0.9, "label": controller}))
+            for trace, style in styles:
+                if trace is None:
+                    continue
+                x, force = trace["position_m"][0], lowpass(trace["contact_force_n"][0], trace["dt_s"])
+                inside = (x >= start) & (x <= end)
+                ax.plot(x[inside], force[inside], **style)
+            ax.legend(loc="upper right", fontsize=7, ncol=2)
+            ax.set_ylabel("F (N)")
+        axes[0, 0].set_title(f"{case}: 20 Hz contact force over the evaluation section")
+        axes[-1, 0].set_xlabel("position (m)")
         fig.tight_layout()
         paths.append(os.path.join(directory, "force_along_track.png"))
-        fig.savefig(paths[-1], dpi=120)
+        fig.savefig(paths[-1], dpi=110)
         plt.close(fig)
     rows = [r for r in comparison["rows"] if r["plant"] == "nominal" and r["env"].endswith("/Pantograph-v0")]
     catenaries = sorted({r["catenary"] for r in rows})
