@@ -181,11 +181,12 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     def progress(label: str) -> None:
         print(f"  done: {label}", file=sys.stderr, flush=True)
 
-    from .comparison import CONTROLLERS
+    from .comparison import CONTROLLERS, shipped_policies
 
+    policies = shipped_policies() if args.policies is None else args.policies
     result = run_comparison(
         controllers=args.controllers or CONTROLLERS, speeds_kmh=args.speeds, catenaries=args.catenaries, actuators=args.actuators,
-        n_seeds=args.seeds, dual=not args.no_dual, robustness=not args.no_robustness, workers=args.workers,
+        n_seeds=args.seeds, dual=not args.no_dual, robustness=not args.no_robustness, workers=args.workers, policies=policies,
         progress=None if args.json else progress,
     )  # fmt: skip
     rows = result["rows"]
@@ -329,6 +330,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=3, help="evaluation seeds per row (1000, 1001, ...)")
     p.add_argument("--no-dual", action="store_true", help="skip the dual-pantograph case")
     p.add_argument("--no-robustness", action="store_true", help="skip the off-design block")
+    p.add_argument("--policies", nargs="*", default=None,
+                   help="directories of trained policies (agents/train.py) to add (default: the shipped ones in agents/policies/)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes running the cases (default: one per core)")
     p.add_argument("--out", help="directory for comparison.json, comparison.md and the figures")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")

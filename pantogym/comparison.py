@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -23,6 +25,7 @@ from .controllers.design import DesignModel, design_model
 from .controllers.feedforward import AUTHORITY_GAIN_RATIO, SpanFeedforward, authority_harmonics, learn_span_feedforward
 from .controllers.lqr import LQGController, LQRController, OperatingPoint, ScheduledLQRController
 from .controllers.pid import PIDController, PIDGains
+from .controllers.policy import SB3Policy
 from .metrics import FORCE_BANDS_HZ, band_shares
 
 __all__ = [
@@ -289,15 +292,41 @@ def _row(results: Sequence[EpisodeResult], pantograph: int) -> dict[str, Any]:
     return row
 
 
+def _policy_case(policy_dir: str) -> tuple[str, dict[str, Any]]:
+    """(env id, plant key) a policy written by agents/train.py was trained on."""
+    config = json.loads((Path(policy_dir) / "config.json").read_text())
+    env = gym.make(config["env_id"], **config["env_kwargs"])
+    key = _plant_key(env)
+    env.close()
+    return config["env_id"], {"key": key, "env_kwargs": config["env_kwargs"]}
+
+
+def _plant_key(env: gym.Env) -> tuple:
+    plant = PlantInfo.of(env)
+    return (plant.catenary.name, plant.pantograph.name, plant.speed_kmh, plant.actuator.name, plant.controlled, plant.n_pantographs)
+
+
 def compare_case(
     env_id: str, kwargs: dict[str, Any], controllers: Sequence[str], seeds: Sequence[int], training_seeds: Sequence[int],
-    variants: dict[str, dict[str, float]] | None = None, keep_traces: bool = False,
+    variants: dict[str, dict[str, float]] | None = None, keep_traces: bool = False, policies: Sequence[str] = (),
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:  # fmt: skip
     """Rows of every controller on one case, nominal and off-design (``variants``), and the case's
     record (what was tuned and learned, on training seeds). The bound: the passive sigma that would
-    remain if everything below the actuator's effective bandwidth were removed."""
+    remain if everything below the actuator's effective bandwidth were removed. ``policies``:
+    directories of trained policies (agents/train.py); each joins the case it was trained on."""
     started = time.perf_counter()
     design = design_case(env_id, kwargs, controllers, training_seeds)
+    probe = gym.make(env_id, **kwargs)
+    case_key = _plant_key(probe)
+    probe.close()
+    controllers = list(controllers)
+    for policy_dir in policies:
+        policy_env, policy = _policy_case(policy_dir)
+        if policy_env == env_id and policy["key"] == case_key:
+            name = f"rl:{Path(policy_dir).name}"
+            env_kwargs = {k: v for k, v in policy["env_kwargs"].items() if k in ("observation", "preview_m")}
+            design.factories[name] = ((lambda p, d=policy_dir: SB3Policy.load(p, d)), env_kwargs)
+            controllers.append(name)
     bandwidth = effective_bandwidth_hz(design.model)
     plants = {"nominal": kwargs}
     for label, variant in (variants or {}).items():
@@ -335,17 +364,24 @@ def compare_case(
     return rows, record
 
 
+def shipped_policies() -> list[str]:
+    """Directories of the policies shipped in the source tree's agents/policies/ (none if absent)."""
+    root = Path(__file__).resolve().parent.parent / "agents" / "policies"
+    return sorted(str(p.parent) for p in root.glob("*/config.json"))
+
+
 # catenary -> the pantograph it is evaluated with
 PANTOGRAPH_OF = {"en50318-2002": "en50318-2002", "benchmark-2015": "benchmark-2015"}
 
 
 def _run_job(job: tuple) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
     """One case of the comparison (a top-level function: worker processes run it)."""
-    env_id, catenary, speed, actuator, variants, controllers, seeds, trace_case = job
+    env_id, catenary, speed, actuator, variants, controllers, seeds, trace_case, policies = job
     kwargs = {"catenary": catenary, "pantograph": PANTOGRAPH_OF[catenary], "speed_kmh": float(speed), "actuator": actuator}
     label = f"{env_id.split('/')[1]} {catenary} {speed:g} km/h {actuator}" + (" robustness" if variants else "")
     keep = variants is None and env_id == "pantogym/Pantograph-v0" and (catenary, float(speed)) == trace_case
-    case_rows, record = compare_case(env_id, kwargs, controllers, seeds, TRAINING_SEEDS, variants=variants, keep_traces=keep)
+    case_rows, record = compare_case(env_id, kwargs, controllers, seeds, TRAINING_SEEDS, variants=variants, keep_traces=keep,
+                                     policies=policies)  # fmt: skip
     if variants:  # the nominal rows of this case are in the table already
         case_rows = [r for r in case_rows if r["plant"] != "nominal"]
     for row in case_rows:
@@ -364,12 +400,14 @@ def run_comparison(
     robustness: bool = True,
     trace_case: tuple[str, float] = ("benchmark-2015", 320.0),
     workers: int = 1,
+    policies: Sequence[str] = (),
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """The whole comparison. Returns {"rows": [...], "cases": {...}, "traces": {...}}: one row per
     controller, case and pantograph (the robustness block on the default case, the dual case with
     both pantographs controlled at 320 km/h on benchmark-2015). ``workers`` > 1 runs the cases in
-    that many processes (the results do not depend on it)."""
+    that many processes (the results do not depend on it). ``policies``: directories of trained
+    policies (agents/train.py), each evaluated on the case it was trained on."""
     unknown = sorted(set(controllers) - set(CONTROLLERS))
     if unknown:
         raise ValueError(f"unknown controllers {unknown}; choose from {list(CONTROLLERS)}")
@@ -385,7 +423,7 @@ def run_comparison(
         jobs.append(("pantogym/DualPantograph-v0", "benchmark-2015", 320.0, actuators[0], None))
     if robustness:
         jobs.append(("pantogym/Pantograph-v0", "benchmark-2015", 320.0, actuators[0], ROBUSTNESS_VARIANTS))
-    jobs = [(*job, controllers, seeds, trace_case) for job in jobs]
+    jobs = [(*job, controllers, seeds, trace_case, tuple(str(p) for p in policies)) for job in jobs]
     if workers > 1:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor

@@ -1,0 +1,216 @@
+"""Train a stable-baselines3 agent (PPO, SAC or TD3) on a pantogym environment, reproducibly.
+
+    python agents/train.py --config configs/agents/ppo-default.toml --seed 0
+    python agents/train.py --algo sac --env-id pantogym/Pantograph-v0 --total-timesteps 50000 --out agents/runs/sac-try
+
+A config TOML holds the arguments below (top-level keys), the algorithm's keyword arguments in
+``[hyperparameters]`` and the env's in ``[env_kwargs]``; command-line flags override it. Written to
+``--out``: ``model.zip``, ``vecnormalize.pkl`` (observation statistics, when ``normalize``), the
+resolved ``config.json``, ``learning_curve.csv`` (evaluation on held-out training-time seeds every
+``eval_every`` steps: mean return and mean sigma) and ``summary.json`` (wall time, final evaluation).
+Seeds: Python, NumPy, torch and the env from ``seed``; the evaluation during training uses
+``eval_seeds``, never the comparison's evaluation seeds (``pantogym.comparison.EVALUATION_SEEDS``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import random
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import tomllib
+import torch
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+import pantogym  # noqa: F401  (registers the ids)
+from pantogym.comparison import EVALUATION_SEEDS
+from pantogym.controllers.base import PlantInfo
+from pantogym.controllers.policy import SB3Policy
+from pantogym.envs import ENV_IDS
+from pantogym.envs.sb3 import make_sb3_vec_env
+
+ALGORITHMS = {"ppo": PPO, "sac": SAC, "td3": TD3}
+
+
+@dataclass
+class Args:
+    config: str = ""
+    """TOML file with these arguments (top-level keys), [hyperparameters] and [env_kwargs]."""
+    algo: str = "ppo"
+    """ppo, sac or td3 (stable-baselines3)."""
+    env_id: str = "pantogym/Pantograph-v0"
+    """Any pantogym id."""
+    seed: int = 0
+    """Seeds Python, NumPy, torch, the algorithm and the training envs (copy i: seed + i)."""
+    total_timesteps: int = 100_000
+    """Env steps of training (over all envs)."""
+    n_envs: int = 8
+    """Copies stepped together (the native vector env where the id has one)."""
+    normalize: bool = True
+    """Normalise observations with running statistics (VecNormalize; saved beside the model)."""
+    eval_every: int = 10_000
+    """Env steps between evaluations on eval_seeds."""
+    eval_seeds: tuple[int, ...] = (500, 501)
+    """Held-out training-time seeds for the evaluation during training."""
+    torch_threads: int = 1
+    """torch threads (1 leaves the second core to the env's threads)."""
+    out: str = "agents/runs/latest"
+    """Output directory."""
+    tensorboard: bool = False
+    """Write TensorBoard logs into out/tb."""
+    progress_bar: bool = False
+    """Show SB3's progress bar (needs tqdm and rich)."""
+    hyperparameters: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of the algorithm."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of the env."""
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for f in dataclasses.fields(Args):
+        if f.name in ("hyperparameters", "env_kwargs"):
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        if f.type == "bool":
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None)
+        elif f.type == "tuple[int, ...]":
+            parser.add_argument(flag, type=int, nargs="+", default=None)
+        else:
+            parser.add_argument(flag, type={"int": int, "str": str}[f.type], default=None)
+    given = {k: v for k, v in vars(parser.parse_args(argv)).items() if v is not None}
+    values: dict[str, Any] = {}
+    if given.get("config"):
+        with open(given["config"], "rb") as fh:
+            table = tomllib.load(fh)
+        known = {f.name for f in dataclasses.fields(Args)}
+        unknown = sorted(set(table) - known)
+        if unknown:
+            raise SystemExit(f"{given['config']}: unknown keys {unknown} (known: {sorted(known)})")
+        values.update(table)
+    values.update(given)
+    if "eval_seeds" in values:
+        values["eval_seeds"] = tuple(values["eval_seeds"])
+    args = Args(**values)
+    if args.algo not in ALGORITHMS:
+        raise SystemExit(f"algo must be one of {sorted(ALGORITHMS)}, got {args.algo!r}")
+    if set(args.eval_seeds) & set(EVALUATION_SEEDS):
+        raise SystemExit("eval_seeds must not be the comparison's evaluation seeds")
+    return args
+
+
+def seed_everything(seed: int, torch_threads: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+    torch.set_num_threads(torch_threads)
+
+
+def make_training_env(args: Args):
+    """SB3 VecEnv: the native vector env behind the SB3 adapter where the id has one."""
+    native = ENV_IDS[args.env_id][1] is not None
+    if native:
+        env = make_sb3_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, **args.env_kwargs)
+    else:
+        env = make_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
+    env = VecMonitor(env)
+    return VecNormalize(env, norm_obs=True, norm_reward=False) if args.normalize else env
+
+
+def evaluate_policy_on(env_id: str, env_kwargs: dict[str, Any], policy: SB3Policy, seeds: tuple[int, ...]) -> dict[str, float]:
+    """Mean return and mean sigma of deterministic episodes on ``seeds``."""
+    env = gym.make(env_id, **env_kwargs)
+    returns, sigmas = [], []
+    for seed in seeds:
+        obs, _ = env.reset(seed=int(seed))
+        policy.reset()
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            total += reward
+            done = terminated or truncated
+        returns.append(total)
+        sigmas.append(float(np.mean([s["sigma"] for s in info["statistics"]])))
+    env.close()
+    return {"return": float(np.mean(returns)), "sigma": float(np.mean(sigmas))}
+
+
+class EvaluationCallback(BaseCallback):
+    """Evaluate on held-out seeds every ``every`` steps; keep the learning curve and the best model."""
+
+    def __init__(self, args: Args, out: Path, started: float) -> None:
+        super().__init__()
+        self.args, self.out, self.started = args, out, started
+        self.curve: list[dict[str, float]] = []
+        self.best = -np.inf
+        self.next_at = 0
+
+    def evaluate(self) -> dict[str, float]:
+        self.model.save(self.out / "model.zip")
+        normalizer = self.model.get_env() if isinstance(self.model.get_env(), VecNormalize) else None
+        if normalizer is not None:
+            normalizer.save(str(self.out / "vecnormalize.pkl"))
+        probe = gym.make(self.args.env_id, **self.args.env_kwargs)
+        policy = SB3Policy(PlantInfo.of(probe), self.model, normalizer.obs_rms if normalizer else None)
+        probe.close()
+        result = evaluate_policy_on(self.args.env_id, self.args.env_kwargs, policy, self.args.eval_seeds)
+        row = {"timesteps": self.num_timesteps, "wall_s": time.perf_counter() - self.started, **result}
+        self.curve.append(row)
+        line = f"  {row['timesteps']:>8d} steps  {row['wall_s']:7.1f} s  return {row['return']:9.3f}  sigma {row['sigma']:6.2f} N"
+        print(line, flush=True)
+        if result["return"] > self.best:
+            self.best = result["return"]
+            self.model.save(self.out / "best_model.zip")
+            if normalizer is not None:
+                normalizer.save(str(self.out / "best_vecnormalize.pkl"))
+        return row
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.next_at:
+            self.evaluate()
+            self.next_at = self.num_timesteps + self.args.eval_every
+        return True
+
+
+def train(args: Args) -> dict[str, Any]:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    seed_everything(args.seed, args.torch_threads)
+    (out / "config.json").write_text(json.dumps(dataclasses.asdict(args), indent=2))
+    env = make_training_env(args)
+    algorithm = ALGORITHMS[args.algo]
+    model = algorithm(
+        "MlpPolicy", env, seed=args.seed, device="cpu", verbose=0, tensorboard_log=str(out / "tb") if args.tensorboard else None,
+        **args.hyperparameters,
+    )  # fmt: skip
+    started = time.perf_counter()
+    callback = EvaluationCallback(args, out, started)
+    model.learn(total_timesteps=args.total_timesteps, callback=callback, progress_bar=args.progress_bar)
+    final = callback.evaluate()
+    wall = time.perf_counter() - started
+    with open(out / "learning_curve.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(callback.curve[0]))
+        writer.writeheader()
+        writer.writerows(callback.curve)
+    summary = {"training_wall_s": wall, "final": final, "best_return": callback.best, "timesteps": model.num_timesteps}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    env.close()
+    return summary
+
+
+if __name__ == "__main__":
+    summary = train(parse_args())
+    print(json.dumps(summary, indent=2))
+    sys.exit(0)

@@ -1,0 +1,66 @@
+"""A trained stable-baselines3 policy behind the controller interface (needs the ``rl`` extra).
+
+    policy = SB3Policy.load(PlantInfo.of(env), "agents/policies/ppo-default")
+    action = policy(obs)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .base import Controller, PlantInfo
+
+__all__ = ["SB3Policy"]
+
+
+class SB3Policy(Controller):
+    """Deterministic actions of an SB3 model, with the observation normalised as in training.
+
+    ``obs_rms``: VecNormalize's running statistics (None when training did not normalise).
+    """
+
+    name = "rl"
+
+    def __init__(self, plant: PlantInfo, model: Any, obs_rms: Any = None, clip_obs: float = 10.0, epsilon: float = 1e-8) -> None:
+        super().__init__(plant)
+        self.model = model
+        self.obs_rms = obs_rms
+        self.clip_obs = clip_obs
+        self.epsilon = epsilon
+
+    @classmethod
+    def load(cls, plant: PlantInfo, directory: str | os.PathLike[str], *, best: bool = True) -> SB3Policy:
+        """The policy ``agents/train.py`` wrote to ``directory``: the checkpoint with the best return
+        on the held-out training-time seeds (``best_model.zip``), or with ``best=False`` the last one."""
+        import stable_baselines3
+
+        directory = Path(directory)
+        config = json.loads((directory / "config.json").read_text())
+        algorithm = getattr(stable_baselines3, config["algo"].upper())
+        prefix = "best_" if best and (directory / "best_model.zip").exists() else ""
+        model = algorithm.load(directory / f"{prefix}model.zip", device="cpu")
+        stats = directory / f"{prefix}vecnormalize.pkl"
+        if stats.exists():
+            with stats.open("rb") as fh:
+                normalizer = pickle.load(fh)
+            policy = cls(plant, model, normalizer.obs_rms, normalizer.clip_obs, normalizer.epsilon)
+        else:
+            policy = cls(plant, model)
+        policy.name = f"rl:{directory.name}"
+        return policy
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float64)
+        if self.obs_rms is not None:
+            x = np.clip((x - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon), -self.clip_obs, self.clip_obs)
+        action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
+        return np.clip(np.asarray(action, dtype=np.float32).reshape(-1), -1.0, 1.0)
+
+    def force_command_n(self, obs: np.ndarray) -> np.ndarray:
+        return self(obs).astype(float) * self.plant.force_limit_n

@@ -1,0 +1,53 @@
+"""The RL training program end to end: a short PPO run learns, and its policy acts through the
+controller interface and joins the comparison of the case it was trained on."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")  # the rl extra; `make test` installs it
+pytest.importorskip("control")
+
+from pantogym.comparison import compare_case  # noqa: E402
+from pantogym.controllers.base import PlantInfo  # noqa: E402
+from pantogym.controllers.policy import SB3Policy  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_short_training_run_learns_and_the_policy_loads(tmp_path):
+    out = tmp_path / "ppo"
+    cmd = [sys.executable, str(ROOT / "agents" / "train.py"), "--config", str(ROOT / "configs" / "agents" / "ppo-default.toml"),
+           "--total-timesteps", "4096", "--eval-every", "4096", "--n-envs", "4", "--out", str(out)]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-3000:]
+    with open(out / "learning_curve.csv") as fh:
+        curve = list(csv.DictReader(fh))
+    untrained, trained = curve[0], curve[-1]
+    assert int(untrained["timesteps"]) <= 4 and int(trained["timesteps"]) >= 4096
+    # learning happened: on the held-out seeds the return rose and sigma fell by a tenth at least
+    assert float(trained["return"]) > float(untrained["return"])
+    assert float(trained["sigma"]) < 0.9 * float(untrained["sigma"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["training_wall_s"] > 0
+    env = gym.make("pantogym/Pantograph-v0")
+    policy = SB3Policy.load(PlantInfo.of(env), out)
+    obs, _ = env.reset(seed=1000)
+    for _ in range(20):
+        action = policy(obs)
+        assert env.action_space.contains(action)
+        obs, *_ = env.step(action)
+    # the policy joins the comparison of its own case only
+    rows, _ = compare_case("pantogym/Pantograph-v0", {}, ["passive"], [1000], [0], policies=[str(out)])
+    assert [r["controller"] for r in rows] == ["passive", "rl:ppo"]
+    rows, _ = compare_case("pantogym/Pantograph-v0", {"speed_kmh": 300.0}, ["passive"], [1000], [0], policies=[str(out)])
+    assert [r["controller"] for r in rows] == ["passive"]
+    assert np.isfinite(rows[0]["sigma"])
