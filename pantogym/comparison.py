@@ -122,13 +122,15 @@ def operating_point(make_env: Callable[..., gym.Env], seed: int) -> OperatingPoi
     return OperatingPoint(states / count[:, None], forces / count)
 
 
-def _score(result: EpisodeResult, passive: EpisodeResult) -> float:
-    """Mean sigma of the controlled pantographs; infinite if the run did not lower the actual maximum
-    by MAX_MARGIN, raised the loss of contact of any pantograph against passive, or ended early."""
+def _score(result: EpisodeResult, passive: EpisodeResult, controlled: Sequence[int]) -> float:
+    """Mean sigma of the pantographs on the wire; infinite if the run ended early, raised the loss of
+    contact of any pantograph, did not lower the actual maximum of a controlled one by MAX_MARGIN or
+    raised that of another one (beyond rounding) against passive."""
     if result.terminated:
         return float("inf")
-    for mine, theirs in zip(result.statistics, passive.statistics):
-        if mine["max"] > (1.0 - MAX_MARGIN) * theirs["max"] or mine["loss_pct"] > theirs["loss_pct"]:
+    for p, (mine, theirs) in enumerate(zip(result.statistics, passive.statistics)):
+        limit = (1.0 - MAX_MARGIN) * theirs["max"] if p in controlled else theirs["max"] * (1.0 + 1e-9)
+        if mine["max"] > limit or mine["loss_pct"] > theirs["loss_pct"]:
             return float("inf")
     return float(np.mean([s["sigma"] for s in result.statistics]))
 
@@ -142,14 +144,15 @@ def tune_pid(make_env: Callable[..., gym.Env], seeds: Sequence[int]) -> tuple[PI
     env = make_env()
     plant = PlantInfo.of(env)
     passives = [run_episode(env, PassiveController(plant), int(s)) for s in seeds]
-    passive_sigma = float(np.mean([_score(p, p) for p in passives]))
+    passive_sigma = float(np.mean([_score(p, p, ()) for p in passives]))
     tried: dict[tuple[float, float, float, float], float] = {}
 
     def score(point: tuple[float, float, float, float]) -> float:
         if point not in tried:
             kp, kd, tf, ki = point
             controller = PIDController(plant, PIDGains(kp, ki, kd, tf))
-            tried[point] = float(np.mean([_score(run_episode(env, controller, int(s)), p) for s, p in zip(seeds, passives)]))
+            runs = [run_episode(env, controller, int(s)) for s in seeds]
+            tried[point] = float(np.mean([_score(r, p, plant.controlled) for r, p in zip(runs, passives)]))
         return tried[point]
 
     for kp, kd, tf in itertools.product(PID_GRID["kp"], PID_GRID["kd_s"], PID_GRID["tf_s"]):
@@ -182,11 +185,12 @@ def _pick(
     env = make_env(**env_kwargs)
     plant = PlantInfo.of(env)
     passives = [run_episode(env, PassiveController(plant), int(s)) for s in seeds]
-    passive_sigma = float(np.mean([_score(p, p) for p in passives]))
+    passive_sigma = float(np.mean([_score(p, p, ()) for p in passives]))
     scores = {}
     for key, factory in candidates.items():
         controller = factory(plant)
-        scores[key] = float(np.mean([_score(run_episode(env, controller, int(s)), p) for s, p in zip(seeds, passives)]))
+        runs = [run_episode(env, controller, int(s)) for s in seeds]
+        scores[key] = float(np.mean([_score(r, p, plant.controlled) for r, p in zip(runs, passives)]))
     env.close()
     best = min(scores, key=scores.get)
     record = {"seeds": [int(s) for s in seeds], "passive_sigma": passive_sigma, "scores": {str(k): v for k, v in scores.items()}}
@@ -346,7 +350,7 @@ def compare_case(
             env.close()
             if keep:
                 traces[name] = results[0].trace
-            for p in plant.controlled:
+            for p in range(plant.n_pantographs):  # every pantograph on the wire: a controller must not harm the others
                 row = _row(results, p)
                 if name == "passive":
                     row["bound_sigma"] = row["sigma"] * float(np.sqrt(np.mean([r.share_above[p] for r in results])))
@@ -376,16 +380,17 @@ PANTOGRAPH_OF = {"en50318-2002": "en50318-2002", "benchmark-2015": "benchmark-20
 
 def _run_job(job: tuple) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
     """One case of the comparison (a top-level function: worker processes run it)."""
-    env_id, catenary, speed, actuator, variants, controllers, seeds, trace_case, policies = job
-    kwargs = {"catenary": catenary, "pantograph": PANTOGRAPH_OF[catenary], "speed_kmh": float(speed), "actuator": actuator}
-    label = f"{env_id.split('/')[1]} {catenary} {speed:g} km/h {actuator}" + (" robustness" if variants else "")
+    env_id, catenary, speed, actuator, variants, extra, controllers, seeds, trace_case, policies = job
+    kwargs = {"catenary": catenary, "pantograph": PANTOGRAPH_OF[catenary], "speed_kmh": float(speed), "actuator": actuator, **extra}
+    label = f"{env_id.split('/')[1]} {catenary} {speed:g} km/h {actuator}" + "".join(f" {k}={v}" for k, v in extra.items())
+    label += " robustness" if variants else ""
     keep = variants is None and env_id == "pantogym/Pantograph-v0" and (catenary, float(speed)) == trace_case
     case_rows, record = compare_case(env_id, kwargs, controllers, seeds, TRAINING_SEEDS, variants=variants, keep_traces=keep,
                                      policies=policies)  # fmt: skip
     if variants:  # the nominal rows of this case are in the table already
         case_rows = [r for r in case_rows if r["plant"] != "nominal"]
     for row in case_rows:
-        row.update(env=env_id, catenary=catenary, speed_kmh=float(speed), actuator=actuator)
+        row.update(env=env_id, catenary=catenary, speed_kmh=float(speed), actuator=actuator, controlled=extra.get("controlled", "all"))
     return label, case_rows, record
 
 
@@ -404,8 +409,8 @@ def run_comparison(
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """The whole comparison. Returns {"rows": [...], "cases": {...}, "traces": {...}}: one row per
-    controller, case and pantograph (the robustness block on the default case, the dual case with
-    both pantographs controlled at 320 km/h on benchmark-2015). ``workers`` > 1 runs the cases in
+    controller, case and pantograph (the robustness block on the default case, the dual case at
+    320 km/h on benchmark-2015 with both pantographs controlled and with the trailing one only). ``workers`` > 1 runs the cases in
     that many processes (the results do not depend on it). ``policies``: directories of trained
     policies (agents/train.py), each evaluated on the case it was trained on."""
     unknown = sorted(set(controllers) - set(CONTROLLERS))
@@ -418,11 +423,12 @@ def run_comparison(
         load_actuator(actuator)  # a bad name fails now, not in a worker
     seeds = tuple(EVALUATION_SEEDS[:n_seeds])
     controllers = tuple(controllers)
-    jobs = [("pantogym/Pantograph-v0", c, v, a, None) for a in actuators for c in catenaries for v in speeds_kmh]
+    jobs = [("pantogym/Pantograph-v0", c, v, a, None, {}) for a in actuators for c in catenaries for v in speeds_kmh]
     if dual:
-        jobs.append(("pantogym/DualPantograph-v0", "benchmark-2015", 320.0, actuators[0], None))
+        for controlled in ("all", "trailing"):
+            jobs.append(("pantogym/DualPantograph-v0", "benchmark-2015", 320.0, actuators[0], None, {"controlled": controlled}))
     if robustness:
-        jobs.append(("pantogym/Pantograph-v0", "benchmark-2015", 320.0, actuators[0], ROBUSTNESS_VARIANTS))
+        jobs.append(("pantogym/Pantograph-v0", "benchmark-2015", 320.0, actuators[0], ROBUSTNESS_VARIANTS, {}))
     jobs = [(*job, controllers, seeds, trace_case, tuple(str(p) for p in policies)) for job in jobs]
     if workers > 1:
         import multiprocessing
@@ -464,17 +470,19 @@ def markdown_tables(rows: Sequence[dict[str, Any]]) -> str:
     out = []
     keys = []
     for r in rows:
-        key = (r["env"], r["catenary"], r["speed_kmh"], r["actuator"], r["plant"], r["pantograph"])
+        key = (r["env"], r["catenary"], r["speed_kmh"], r["actuator"], r["plant"], r["pantograph"], r["controlled"])
         if key not in keys:
             keys.append(key)
     for key in keys:
-        env, catenary, speed, actuator, plant, pantograph = key
-        title = f"{env} - {catenary} - {speed:g} km/h - {actuator} - {plant}" + (f" - pantograph {pantograph}" if "Dual" in env else "")
+        env, catenary, speed, actuator, plant, pantograph, controlled = key
+        title = f"{env} - {catenary} - {speed:g} km/h - {actuator} - {plant}"
+        if "Dual" in env:
+            title += f" - controlled: {controlled} - pantograph {pantograph}"
         out.append(f"**{title}**\n")
         out.append("| " + " | ".join(h for _, h, _ in TABLE_COLUMNS) + " | flags |")
         out.append("|" + "---|" * (len(TABLE_COLUMNS) + 1))
         for r in rows:
-            if (r["env"], r["catenary"], r["speed_kmh"], r["actuator"], r["plant"], r["pantograph"]) == key:
+            if (r["env"], r["catenary"], r["speed_kmh"], r["actuator"], r["plant"], r["pantograph"], r["controlled"]) == key:
                 flags = [f for f, on in (("raises max", r["raises_max"]), ("raises loss", r["raises_loss"]),
                                           ("left the wire", r["terminated_episodes"] > 0),
                                           ("passive: no design beat passive in training", r["passive_fallback"])) if on]  # fmt: skip
@@ -499,7 +507,7 @@ def authority_markdown(rows: Sequence[dict[str, Any]]) -> str:
     seen = set()
     for r in rows:
         key = (r["env"], r["catenary"], r["speed_kmh"], r["actuator"], r["pantograph"])
-        if r["controller"] != "passive" or r["plant"] != "nominal" or key in seen:
+        if r["controller"] != "passive" or r["plant"] != "nominal" or key in seen:  # a passive row per pantograph once
             continue
         seen.add(key)
         model = design_model(r["catenary"], PANTOGRAPH_OF[r["catenary"]], r["speed_kmh"], actuator=r["actuator"])

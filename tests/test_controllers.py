@@ -118,12 +118,14 @@ def test_every_controller_runs_an_episode_in_every_env(env_id, model):
 
 def test_comparison_json_has_every_row():
     cmd = [sys.executable, "-m", "pantogym.cli", "compare", "--controllers", "passive", "lqr", "lqg", "--speeds", "300",
-           "--catenaries", "en50318-2002", "--seeds", "1", "--no-robustness", "--json"]  # fmt: skip
+           "--catenaries", "en50318-2002", "--seeds", "1", "--no-robustness", "--policies", "--json"]  # fmt: skip
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
     assert done.returncode == 0, done.stderr
     rows = json.loads(done.stdout)
-    # single env: 3 controllers; dual case: 3 controllers x 2 pantographs
-    assert len(rows) == 3 + 6
+    # no policies (--policies with none); single env: 3 controllers;
+    # dual cases (both controlled, trailing only): 3 controllers x 2 pantographs each
+    assert len(rows) == 3 + 6 + 6
+    assert {r["controlled"] for r in rows if "Dual" in r["env"]} == {"all", "trailing"}
     required = {"controller", "catenary", "speed_kmh", "actuator", "seeds", "sigma", "fm", "stat_min", "max", "loss_pct",
                 "rms_actuator_n", "sigma_change_pct", "band_share", "bound_sigma"}  # fmt: skip
     for row in rows:
