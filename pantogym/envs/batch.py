@@ -21,7 +21,7 @@ from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK
 from ..metrics import MEASUREMENT_BAND_HZ
 from ..simulator import SimulationError, Simulator
 
-__all__ = ["ControlBatch", "StepReport", "OBSERVATION_PER_PANTOGRAPH", "FAILURE_HEIGHT_M", "PREVIEW_ELASTICITY_STEP_M"]
+__all__ = ["ControlBatch", "StepReport", "draw_sensor_noise", "OBSERVATION_PER_PANTOGRAPH", "FAILURE_HEIGHT_M", "PREVIEW_ELASTICITY_STEP_M"]
 
 # (name, unit, scale): observation entry = value / scale; one block per controlled pantograph.
 OBSERVATION_PER_PANTOGRAPH = (
@@ -37,6 +37,11 @@ OBSERVATION_PER_PANTOGRAPH = (
 )
 FAILURE_HEIGHT_M = 0.5
 PREVIEW_ELASTICITY_STEP_M = 0.5  # grid of the preview's elasticity table [A: droppers lie >= 4 m apart]
+
+
+def draw_sensor_noise(rng: np.random.Generator, sigma_n: float, n_pantographs: int) -> np.ndarray:
+    """Sensor noise (N) of one observation, one value per pantograph (no draw when ``sigma_n`` is 0)."""
+    return rng.normal(0.0, sigma_n, n_pantographs) if sigma_n > 0 else np.zeros(n_pantographs)
 
 
 class StepReport(NamedTuple):
@@ -175,9 +180,9 @@ class ControlBatch:
         """One control period for every copy (or those where ``active``): ``actions`` (n, n_c)
         clipped fractions of the force limit, ``noise_n`` (n, n_p). Rows of inactive copies are zeros."""
         active = np.ones(self.n_copies, dtype=np.bool_) if active is None else active
-        for i in np.flatnonzero(active):
-            if self.simulators[i].steps_left < self.substeps:
-                raise SimulationError(f"copy {i} reached the end of its pass; reset it before stepping")
+        steps_left = np.array([s.steps_left for s in self.simulators])
+        for i in np.flatnonzero(active & (steps_left < self.substeps)):
+            raise SimulationError(f"copy {i} reached the end of its pass; reset it before stepping")
         obs = np.zeros((self.n_copies, self.observation_size), dtype=np.float32)
         terms = np.zeros((self.n_copies, 4))
         forces = np.zeros((self.n_copies, 2, self.n_pantographs))
@@ -190,7 +195,7 @@ class ControlBatch:
             what = "a non-finite state" if self._status[i] == STATUS_NOT_FINITE else "a system that is not positive definite"
             raise SimulationError(f"copy {i}: the simulation reached {what} at t = {self.simulators[i].time_s:.4f} s")
         terminated = active & (terms[:, 3] > 0.0)
-        steps_left = np.array([s.steps_left for s in self.simulators])
+        steps_left = steps_left - self.substeps * active  # the kernel moved the active copies on
         truncated = active & (steps_left < self.substeps) & ~terminated
         reward = np.where(active, terms[:, 0] + terms[:, 1] + terms[:, 2], 0.0)
         return StepReport(obs, reward, terms[:, :3], terminated, truncated, forces[:, 0], forces[:, 1])

@@ -12,7 +12,7 @@ from gymnasium import spaces
 from ..arguments import non_negative_number, positive_number
 from ..config import ActuatorConfig, CatenaryConfig, PantographConfig, load_actuator
 from ..simulator import DEFAULT_DT_S, MODELS, Simulator
-from .batch import OBSERVATION_PER_PANTOGRAPH, ControlBatch
+from .batch import OBSERVATION_PER_PANTOGRAPH, ControlBatch, draw_sensor_noise
 
 __all__ = ["PantographEnv", "OBSERVATION_PER_PANTOGRAPH", "OBSERVATION_MODES", "check_actions"]
 
@@ -197,9 +197,7 @@ class PantographEnv(gym.Env):
 
     def sensor_noise(self) -> np.ndarray:
         """Sensor noise (N) of one observation, one value per pantograph, drawn from ``np_random``."""
-        if self.sensor_noise_n > 0:
-            return self.np_random.normal(0.0, self.sensor_noise_n, self.n_pantographs)
-        return np.zeros(self.n_pantographs)
+        return draw_sensor_noise(self.np_random, self.sensor_noise_n, self.n_pantographs)
 
     @property
     def substeps(self) -> int:

@@ -9,6 +9,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .batch import draw_sensor_noise
 from .pantograph_env import PantographEnv, check_actions
 
 __all__ = ["PantographVectorEnv"]
@@ -70,9 +71,7 @@ class PantographVectorEnv(VectorEnv):
         return self._generators[i]
 
     def _noise(self, i: int) -> np.ndarray:
-        sigma = self.template.sensor_noise_n
-        n_p = self._batch.n_pantographs
-        return self._generator(i).normal(0.0, sigma, n_p) if sigma > 0 else np.zeros(n_p)
+        return draw_sensor_noise(self._generator(i), self.template.sensor_noise_n, self._batch.n_pantographs)
 
     def _reset_copy(self, i: int) -> np.ndarray:
         obs = self._batch.reset_copy(i, self._noise(i))
