@@ -187,6 +187,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     result = run_comparison(
         controllers=args.controllers or CONTROLLERS, speeds_kmh=args.speeds, catenaries=args.catenaries, actuators=args.actuators,
         n_seeds=args.seeds, dual=not args.no_dual, robustness=not args.no_robustness, workers=args.workers, policies=policies,
+        randomized_episodes=args.randomized_episodes,
         progress=None if args.json else progress,
     )  # fmt: skip
     rows = result["rows"]
@@ -329,7 +330,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--actuators", nargs="+", default=["frame-20ms"], help="actuator configs")
     p.add_argument("--seeds", type=int, default=3, help="evaluation seeds per row (1000, 1001, ...)")
     p.add_argument("--no-dual", action="store_true", help="skip the dual-pantograph case")
-    p.add_argument("--no-robustness", action="store_true", help="skip the off-design block")
+    p.add_argument("--no-robustness", action="store_true", help="skip the off-design block (variants and randomised plants)")
+    p.add_argument("--randomized-episodes", type=int, default=20,
+                   help="plants of PantographRandomized-v0 (evaluation seeds 1000, 1001, ...) in the off-design block")
     p.add_argument("--policies", nargs="*", default=None,
                    help="directories of trained policies (agents/train.py) to add (default: the shipped ones in agents/policies/)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes running the cases (default: one per core)")

@@ -69,14 +69,20 @@ class EpisodeResult:
     terminated: bool
     share_above: list[float] = field(default_factory=list)
     trace: dict[str, np.ndarray] = field(default_factory=dict)
+    plant: dict[str, Any] = field(default_factory=dict)  # what a randomised env drew (its reset info)
 
 
 def run_episode(
-    env: gym.Env, controller: Controller, seed: int, *, keep_trace: bool = False, share_above_hz: float | None = None
-) -> EpisodeResult:
+    env: gym.Env, controller: Controller | Callable[[PlantInfo], Controller], seed: int, *, keep_trace: bool = False,
+    share_above_hz: float | None = None,
+) -> EpisodeResult:  # fmt: skip
     """One episode of ``controller`` on ``env`` from ``reset(seed=seed)``; ``share_above_hz`` also
-    records the share of each pantograph's force variance above that frequency."""
-    obs, _ = env.reset(seed=seed)
+    records the share of each pantograph's force variance above that frequency. A factory instead
+    of a controller is called after the reset with the plant then in the env (a randomised env
+    draws its plant at the reset: the controller gets that plant's force reference and speed)."""
+    obs, reset_info = env.reset(seed=seed)
+    if not isinstance(controller, Controller):
+        controller = controller(PlantInfo.of(env))
     controller.reset()
     terminated = truncated = False
     info: dict[str, Any] = {}
@@ -96,7 +102,7 @@ def run_episode(
     if keep_trace:
         trace = {"position_m": result.position_m, "contact_force_n": result.contact_force_n, "dt_s": result.dt_s,
                  "evaluation_range_m": result.evaluation_range_m}  # fmt: skip
-    return EpisodeResult(info["statistics"], shares, bool(terminated), above, trace)
+    return EpisodeResult(info["statistics"], shares, bool(terminated), above, trace, dict(reset_info.get("plant", {})))
 
 
 def operating_point(make_env: Callable[..., gym.Env], seed: int) -> OperatingPoint:
@@ -287,37 +293,54 @@ def _feedforward(plant: PlantInfo, coefficients: np.ndarray, feedback: Callable[
     return SpanFeedforward(plant, coefficients, feedback(plant) if feedback else None)
 
 
-def _row(results: Sequence[EpisodeResult], pantograph: int) -> dict[str, Any]:
+def _row(results: Sequence[EpisodeResult], pantograph: int, passives: Sequence[EpisodeResult] | None) -> dict[str, Any]:
+    """Mean statistics of one pantograph over the episodes, its band shares, and per episode its
+    sigma and whether it was above passive's on the same seed (``passives``; None for passive)."""
     stats = [r.statistics[pantograph] for r in results]
     row: dict[str, Any] = {key: float(np.mean([s[key] for s in stats])) for key in stats[0]}
     shares = np.mean([r.band_share[pantograph] for r in results], axis=0)
     row["band_share"] = {f"{lo:g}-{hi:g} Hz": float(v) for (lo, hi), v in zip(FORCE_BANDS_HZ, shares)}
     row["terminated_episodes"] = int(sum(r.terminated for r in results))
+    row["episode_sigma"] = [s["sigma"] for s in stats]
+    theirs = [p.statistics[pantograph]["sigma"] for p in passives] if passives else row["episode_sigma"]
+    row["worse_than_passive_episodes"] = int(sum(mine > other + 1e-9 for mine, other in zip(row["episode_sigma"], theirs)))
+    if results[0].plant:
+        row["episode_plant"] = [r.plant for r in results]
     return row
 
 
-def _policy_case(policy_dir: str) -> tuple[str, dict[str, Any]]:
-    """(env id, plant key) a policy written by agents/train.py was trained on."""
+RANDOMIZED_ENV_ID = "pantogym/PantographRandomized-v0"
+RANDOMIZED_PLANT = "randomised"
+RANDOMIZED_DRAWS = ("speed_kmh", "sensor_noise_n")  # keywords the randomised env draws itself
+
+
+def _policy_case(policy_dir: str) -> tuple[str, tuple, dict[str, Any]]:
+    """(env id, plant key, env keywords) a policy written by agents/train.py was trained on."""
     config = json.loads((Path(policy_dir) / "config.json").read_text())
     env = gym.make(config["env_id"], **config["env_kwargs"])
-    key = _plant_key(env)
+    key = _plant_key(env, with_speed=config["env_id"] != RANDOMIZED_ENV_ID)
     env.close()
-    return config["env_id"], {"key": key, "env_kwargs": config["env_kwargs"]}
+    return config["env_id"], key, config["env_kwargs"]
 
 
-def _plant_key(env: gym.Env) -> tuple:
+def _plant_key(env: gym.Env, *, with_speed: bool = True) -> tuple:
     plant = PlantInfo.of(env)
-    return (plant.catenary.name, plant.pantograph.name, plant.speed_kmh, plant.actuator.name, plant.controlled, plant.n_pantographs)
+    speed = plant.speed_kmh if with_speed else None  # the randomised env draws it
+    return (plant.catenary.name, plant.pantograph.name, speed, plant.actuator.name, plant.controlled, plant.n_pantographs)
 
 
 def compare_case(
     env_id: str, kwargs: dict[str, Any], controllers: Sequence[str], seeds: Sequence[int], training_seeds: Sequence[int],
     variants: dict[str, dict[str, float]] | None = None, keep_traces: bool = False, policies: Sequence[str] = (),
+    randomized_seeds: Sequence[int] = (),
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:  # fmt: skip
     """Rows of every controller on one case, nominal and off-design (``variants``), and the case's
     record (what was tuned and learned, on training seeds). The bound: the passive sigma that would
     remain if everything below the actuator's effective bandwidth were removed. ``policies``:
-    directories of trained policies (agents/train.py); each joins the case it was trained on."""
+    directories of trained policies (agents/train.py); each joins the case it was trained on.
+    ``randomized_seeds``: also run every controller, with its nominal design, on the randomised env
+    of the case's catenary, pantograph and actuator (plant ``"randomised"``, one drawn plant per
+    seed); policies trained on that randomised env join the case then."""
     started = time.perf_counter()
     design = design_case(env_id, kwargs, controllers, training_seeds)
     probe = gym.make(env_id, **kwargs)
@@ -325,37 +348,43 @@ def compare_case(
     probe.close()
     controllers = list(controllers)
     for policy_dir in policies:
-        policy_env, policy = _policy_case(policy_dir)
-        if policy_env == env_id and policy["key"] == case_key:
+        policy_env, key, policy_kwargs = _policy_case(policy_dir)
+        nominal = policy_env == env_id and key == case_key
+        robust = bool(randomized_seeds) and policy_env == RANDOMIZED_ENV_ID and key == (*case_key[:2], None, *case_key[3:])
+        if nominal or robust:
             name = f"rl:{Path(policy_dir).name}"
-            env_kwargs = {k: v for k, v in policy["env_kwargs"].items() if k in ("observation", "preview_m")}
+            env_kwargs = {k: v for k, v in policy_kwargs.items() if k in ("observation", "preview_m")}
             design.factories[name] = ((lambda p, d=policy_dir: SB3Policy.load(p, d)), env_kwargs)
             controllers.append(name)
     bandwidth = effective_bandwidth_hz(design.model)
-    plants = {"nominal": kwargs}
+    plants = {"nominal": (env_id, kwargs, seeds)}
     for label, variant in (variants or {}).items():
         off_design = _variant_kwargs(kwargs.get("catenary", "benchmark-2015"), kwargs.get("actuator", "frame-20ms"),
                                      kwargs.get("sensor_noise_n", 2.0), variant)  # fmt: skip
-        plants[label] = {**kwargs, **off_design}
+        plants[label] = (env_id, {**kwargs, **off_design}, seeds)
+    if randomized_seeds:
+        drawn = {k: v for k, v in kwargs.items() if k not in RANDOMIZED_DRAWS}
+        plants[RANDOMIZED_PLANT] = (RANDOMIZED_ENV_ID, drawn, randomized_seeds)
     rows, traces = [], {}
-    for plant_label, plant_kwargs in plants.items():
+    for plant_label, (plant_env_id, plant_kwargs, plant_seeds) in plants.items():
         passive: dict[int, dict[str, Any]] = {}
+        passive_results: list[EpisodeResult] = []
         for name in ("passive", *[c for c in controllers if c != "passive"]):
             factory, env_kwargs = design.factories[name]
-            env = gym.make(env_id, **{**plant_kwargs, **env_kwargs})
-            plant = PlantInfo.of(env)
-            controller = factory(plant)
+            env = gym.make(plant_env_id, **{**plant_kwargs, **env_kwargs})
             keep = keep_traces and plant_label == "nominal"
-            results = [run_episode(env, controller, int(s), keep_trace=keep, share_above_hz=bandwidth) for s in seeds]
+            results = [run_episode(env, factory, int(s), keep_trace=keep, share_above_hz=bandwidth) for s in plant_seeds]
             env.close()
             if keep:
                 traces[name] = results[0].trace
-            for p in range(plant.n_pantographs):  # every pantograph on the wire: a controller must not harm the others
-                row = _row(results, p)
+            if name == "passive":
+                passive_results = results
+            for p in range(len(results[0].statistics)):  # every pantograph on the wire: a controller must not harm the others
+                row = _row(results, p, passive_results if name != "passive" else None)
                 if name == "passive":
                     row["bound_sigma"] = row["sigma"] * float(np.sqrt(np.mean([r.share_above[p] for r in results])))
                     passive[p] = row
-                row.update(controller=name, pantograph=p, plant=plant_label, seeds=[int(s) for s in seeds])
+                row.update(controller=name, pantograph=p, plant=plant_label, seeds=[int(s) for s in plant_seeds])
                 row["bound_sigma"] = passive[p]["bound_sigma"]
                 row["sigma_change_pct"] = 100.0 * (row["sigma"] / passive[p]["sigma"] - 1.0)
                 row["raises_max"] = bool(row["max"] > passive[p]["max"] + 1e-9)
@@ -380,14 +409,14 @@ PANTOGRAPH_OF = {"en50318-2002": "en50318-2002", "benchmark-2015": "benchmark-20
 
 def _run_job(job: tuple) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
     """One case of the comparison (a top-level function: worker processes run it)."""
-    env_id, catenary, speed, actuator, variants, extra, controllers, seeds, trace_case, policies = job
+    env_id, catenary, speed, actuator, variants, extra, controllers, seeds, trace_case, policies, randomized_seeds = job
     kwargs = {"catenary": catenary, "pantograph": PANTOGRAPH_OF[catenary], "speed_kmh": float(speed), "actuator": actuator, **extra}
     label = f"{env_id.split('/')[1]} {catenary} {speed:g} km/h {actuator}" + "".join(f" {k}={v}" for k, v in extra.items())
-    label += " robustness" if variants else ""
+    label += " robustness" if variants or randomized_seeds else ""
     keep = variants is None and env_id == "pantogym/Pantograph-v0" and (catenary, float(speed)) == trace_case
     case_rows, record = compare_case(env_id, kwargs, controllers, seeds, TRAINING_SEEDS, variants=variants, keep_traces=keep,
-                                     policies=policies)  # fmt: skip
-    if variants:  # the nominal rows of this case are in the table already
+                                     policies=policies, randomized_seeds=randomized_seeds)  # fmt: skip
+    if variants or randomized_seeds:  # the nominal rows of this case are in the table already
         case_rows = [r for r in case_rows if r["plant"] != "nominal"]
     for row in case_rows:
         row.update(env=env_id, catenary=catenary, speed_kmh=float(speed), actuator=actuator, controlled=extra.get("controlled", "all"))
@@ -403,6 +432,7 @@ def run_comparison(
     n_seeds: int = 3,
     dual: bool = True,
     robustness: bool = True,
+    randomized_episodes: int = 20,
     trace_case: tuple[str, float] = ("benchmark-2015", 320.0),
     workers: int = 1,
     policies: Sequence[str] = (),
@@ -410,9 +440,11 @@ def run_comparison(
 ) -> dict[str, Any]:
     """The whole comparison. Returns {"rows": [...], "cases": {...}, "traces": {...}}: one row per
     controller, case and pantograph (the robustness block on the default case, the dual case at
-    320 km/h on benchmark-2015 with both pantographs controlled and with the trailing one only). ``workers`` > 1 runs the cases in
-    that many processes (the results do not depend on it). ``policies``: directories of trained
-    policies (agents/train.py), each evaluated on the case it was trained on."""
+    320 km/h on benchmark-2015 with both pantographs controlled and with the trailing one only, and
+    with ``robustness`` the default case's designs on ``randomized_episodes`` plants of
+    PantographRandomized-v0 drawn by evaluation seeds). ``workers`` > 1 runs the cases in that many
+    processes (the results do not depend on it). ``policies``: directories of trained policies
+    (agents/train.py), each evaluated on the case it was trained on."""
     unknown = sorted(set(controllers) - set(CONTROLLERS))
     if unknown:
         raise ValueError(f"unknown controllers {unknown}; choose from {list(CONTROLLERS)}")
@@ -421,22 +453,29 @@ def run_comparison(
             raise ValueError(f"catenary {catenary!r} has no evaluation pantograph; choose from {sorted(PANTOGRAPH_OF)}")
     for actuator in actuators:
         load_actuator(actuator)  # a bad name fails now, not in a worker
+    for name, count in (("n_seeds", n_seeds), ("randomized_episodes", randomized_episodes)):
+        if not 1 <= count <= len(EVALUATION_SEEDS):
+            raise ValueError(f"{name} must be between 1 and {len(EVALUATION_SEEDS)} (the evaluation seeds), got {count}")
     seeds = tuple(EVALUATION_SEEDS[:n_seeds])
     controllers = tuple(controllers)
-    jobs = [("pantogym/Pantograph-v0", c, v, a, None, {}) for a in actuators for c in catenaries for v in speeds_kmh]
+    jobs = [("pantogym/Pantograph-v0", c, v, a, None, {}, ()) for a in actuators for c in catenaries for v in speeds_kmh]
     if dual:
         for controlled in ("all", "trailing"):
-            jobs.append(("pantogym/DualPantograph-v0", "benchmark-2015", 320.0, actuators[0], None, {"controlled": controlled}))
+            jobs.append(("pantogym/DualPantograph-v0", "benchmark-2015", 320.0, actuators[0], None, {"controlled": controlled}, ()))
     if robustness:
-        jobs.append(("pantogym/Pantograph-v0", "benchmark-2015", 320.0, actuators[0], ROBUSTNESS_VARIANTS, {}))
-    jobs = [(*job, controllers, seeds, trace_case, tuple(str(p) for p in policies)) for job in jobs]
+        randomized_seeds = tuple(EVALUATION_SEEDS[:randomized_episodes])
+        jobs.append(("pantogym/Pantograph-v0", "benchmark-2015", 320.0, actuators[0], ROBUSTNESS_VARIANTS, {}, randomized_seeds))
+    jobs = [(*job[:6], controllers, seeds, trace_case, tuple(str(p) for p in policies), job[6]) for job in jobs]
     if workers > 1:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         # spawn: numba's threading layer is not safe across fork
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = [pool.submit(_run_job, job) for job in jobs]
+            # the longest case (the robustness block) starts first; the results keep the jobs' order
+            by_start = sorted(range(len(jobs)), key=lambda i: jobs[i][4] is None and not jobs[i][-1])
+            submitted = {i: pool.submit(_run_job, jobs[i]) for i in by_start}
+            futures = [submitted[i] for i in range(len(jobs))]
             done = []
             for future in futures:
                 done.append(future.result())
@@ -476,6 +515,9 @@ def markdown_tables(rows: Sequence[dict[str, Any]]) -> str:
     for key in keys:
         env, catenary, speed, actuator, plant, pantograph, controlled = key
         title = f"{env} - {catenary} - {speed:g} km/h - {actuator} - {plant}"
+        if plant == RANDOMIZED_PLANT:
+            n = len(next(r["seeds"] for r in rows if r["plant"] == plant))
+            title = f"{RANDOMIZED_ENV_ID} - {catenary} - {actuator} - {n} drawn plants - designs of the {speed:g} km/h case"
         if "Dual" in env:
             title += f" - controlled: {controlled} - pantograph {pantograph}"
         out.append(f"**{title}**\n")
@@ -485,7 +527,9 @@ def markdown_tables(rows: Sequence[dict[str, Any]]) -> str:
             if (r["env"], r["catenary"], r["speed_kmh"], r["actuator"], r["plant"], r["pantograph"], r["controlled"]) == key:
                 flags = [f for f, on in (("raises max", r["raises_max"]), ("raises loss", r["raises_loss"]),
                                           ("left the wire", r["terminated_episodes"] > 0),
-                                          ("passive: no design beat passive in training", r["passive_fallback"])) if on]  # fmt: skip
+                                          ("passive: no design beat passive in training", r["passive_fallback"]),
+                                          (f"worse than passive in {r['worse_than_passive_episodes']} of {len(r['seeds'])} episodes",
+                                           r["worse_than_passive_episodes"] > 0)) if on]  # fmt: skip
                 cells = [fmt.format(r[k]) for k, _, fmt in TABLE_COLUMNS]
                 out.append("| " + " | ".join(cells) + " | " + (", ".join(flags) or "") + " |")
         out.append("")

@@ -159,4 +159,21 @@ def plot_comparison(comparison: dict, directory: str | os.PathLike[str]) -> list
         paths.append(os.path.join(directory, "sigma_vs_speed.png"))
         fig.savefig(paths[-1], dpi=120)
         plt.close(fig)
+    randomized = [r for r in comparison["rows"] if r["plant"] == "randomised" and r["pantograph"] == 0]
+    passive = next((r for r in randomized if r["controller"] == "passive"), None)
+    if passive is not None:
+        speeds = [plant["speed_kmh"] for plant in passive["episode_plant"]]
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        for r in randomized:
+            if r["controller"] != "passive":
+                change = 100.0 * (np.array(r["episode_sigma"]) / np.array(passive["episode_sigma"]) - 1.0)
+                ax.plot(speeds, change, "o", ms=4, label=f"{r['controller']} (mean {r['sigma_change_pct']:+.0f} %)")
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set(xlabel="drawn speed (km/h)", ylabel="sigma against passive, same plant (%)",
+               title=f"{r['catenary']}: nominal designs on {len(speeds)} randomised plants")  # fmt: skip
+        ax.legend(fontsize=7, ncol=2)
+        fig.tight_layout()
+        paths.append(os.path.join(directory, "randomized_plants.png"))
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
     return paths

@@ -136,3 +136,44 @@ def test_comparison_json_has_every_row():
     passive = [r for r in rows if r["controller"] == "passive"]
     assert all(r["sigma_change_pct"] == 0.0 for r in passive)
     assert all(0 < r["bound_sigma"] < r["sigma"] for r in passive)
+
+
+def test_randomized_block_runs_the_nominal_designs_on_plants_drawn_by_the_seeds():
+    from pantogym.comparison import RANDOMIZED_PLANT, compare_case
+    from pantogym.envs import RANDOMIZATION_RANGES
+
+    seeds = [1000, 1001]
+    rows, _ = compare_case("pantogym/Pantograph-v0", {}, ["passive"], [1000], [0], randomized_seeds=seeds)
+    randomized = [r for r in rows if r["plant"] == RANDOMIZED_PLANT]
+    assert len(randomized) == 1 and randomized[0]["seeds"] == seeds
+    row = randomized[0]
+    low, high = RANDOMIZATION_RANGES["speed_kmh"]
+    assert all(low <= plant["speed_kmh"] <= high for plant in row["episode_plant"])
+    # a separate passive run of the randomised env on the same seeds gives the same episodes
+    env = gym.make("pantogym/PantographRandomized-v0")
+    for seed, sigma, plant in zip(seeds, row["episode_sigma"], row["episode_plant"]):
+        _, info = env.reset(seed=seed)
+        assert info["plant"] == plant
+        done = False
+        while not done:
+            _, _, terminated, truncated, step_info = env.step(np.zeros(1, dtype=np.float32))
+            done = terminated or truncated
+        assert step_info["statistics"][0]["sigma"] == pytest.approx(sigma, rel=1e-12)
+    assert row["sigma"] == pytest.approx(np.mean(row["episode_sigma"]))
+    assert row["worse_than_passive_episodes"] == 0
+
+
+def test_a_controller_factory_is_built_for_the_plant_drawn_at_the_reset():
+    from pantogym.comparison import run_episode
+
+    env = gym.make("pantogym/PantographRandomized-v0")
+    built = []
+
+    def factory(plant):
+        built.append(plant)
+        return PassiveController(plant)
+
+    result = run_episode(env, factory, 1003)
+    assert len(built) == 1
+    assert built[0].speed_kmh == pytest.approx(result.plant["speed_kmh"])
+    assert built[0].force_reference_n == pytest.approx(result.plant["uplift_force_n"])
