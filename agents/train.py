@@ -5,9 +5,12 @@
 
 A config TOML holds the arguments below (top-level keys), the algorithm's keyword arguments in
 ``[hyperparameters]`` and the env's in ``[env_kwargs]``; command-line flags override it. Written to
-``--out``: ``model.zip``, ``vecnormalize.pkl`` (observation statistics, when ``normalize``), the
-resolved ``config.json``, ``learning_curve.csv`` (evaluation on held-out training-time seeds every
-``eval_every`` steps: mean return and mean sigma) and ``summary.json`` (wall time, final evaluation).
+``--out``: ``model.zip`` (the last state), ``best_model.zip`` (the best evaluation's),
+``vecnormalize.pkl`` / ``best_vecnormalize.pkl`` (observation statistics, when ``normalize``), the
+resolved ``config.json``, ``learning_curve.csv`` and ``learning_curve.png`` (evaluation on held-out
+training-time seeds every ``eval_every`` steps: mean return and mean sigma, and the passive sigma
+on those seeds), ``summary.json`` (wall time, final evaluation) and with ``checkpoint_every``
+``checkpoints/model_<steps>.zip``.
 Seeds: Python, NumPy, torch and the env from ``seed``; the evaluation during training uses
 ``eval_seeds``, never the comparison's evaluation seeds (``pantogym.comparison.EVALUATION_SEEDS``).
 """
@@ -30,16 +33,17 @@ import numpy as np
 import tomllib
 import torch
 from stable_baselines3 import PPO, SAC, TD3
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 import pantogym  # noqa: F401  (registers the ids)
-from pantogym.comparison import EVALUATION_SEEDS
-from pantogym.controllers.base import PlantInfo
+from pantogym.comparison import EVALUATION_SEEDS, run_episode
+from pantogym.controllers.base import Controller, PassiveController, PlantInfo
 from pantogym.controllers.policy import SB3Policy
 from pantogym.envs import ENV_IDS
 from pantogym.envs.sb3 import make_sb3_vec_env
+from pantogym.plotting import plot_learning_curve
 
 ALGORITHMS = {"ppo": PPO, "sac": SAC, "td3": TD3}
 
@@ -64,6 +68,8 @@ class Args:
     """Env steps between evaluations on eval_seeds."""
     eval_seeds: tuple[int, ...] = (500, 501)
     """Held-out training-time seeds for the evaluation during training."""
+    checkpoint_every: int = 0
+    """Env steps between checkpoints in out/checkpoints (0: only the last and the best model)."""
     torch_threads: int = 1
     """torch threads (1 leaves the second core to the env's threads)."""
     out: str = "agents/runs/latest"
@@ -108,6 +114,11 @@ def parse_args(argv: list[str] | None = None) -> Args:
         raise SystemExit(f"algo must be one of {sorted(ALGORITHMS)}, got {args.algo!r}")
     if set(args.eval_seeds) & set(EVALUATION_SEEDS):
         raise SystemExit("eval_seeds must not be the comparison's evaluation seeds")
+    if args.tensorboard:
+        try:
+            import tensorboard  # noqa: F401
+        except ImportError:
+            raise SystemExit("--tensorboard needs the tensorboard package: pip install tensorboard") from None
     return args
 
 
@@ -122,29 +133,19 @@ def make_training_env(args: Args):
     """SB3 VecEnv: the native vector env behind the SB3 adapter where the id has one."""
     native = ENV_IDS[args.env_id][1] is not None
     if native:
-        env = make_sb3_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, **args.env_kwargs)
-    else:
+        env = VecMonitor(make_sb3_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, **args.env_kwargs))
+    else:  # make_vec_env wraps each copy in a Monitor already
         env = make_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
-    env = VecMonitor(env)
     return VecNormalize(env, norm_obs=True, norm_reward=False) if args.normalize else env
 
 
-def evaluate_policy_on(env_id: str, env_kwargs: dict[str, Any], policy: SB3Policy, seeds: tuple[int, ...]) -> dict[str, float]:
-    """Mean return and mean sigma of deterministic episodes on ``seeds``."""
+def evaluate_policy_on(env_id: str, env_kwargs: dict[str, Any], controller: Controller, seeds: tuple[int, ...]) -> dict[str, float]:
+    """Mean return and mean sigma (over the pantographs too) of ``controller``'s episodes on ``seeds``."""
     env = gym.make(env_id, **env_kwargs)
-    returns, sigmas = [], []
-    for seed in seeds:
-        obs, _ = env.reset(seed=int(seed))
-        policy.reset()
-        total, done = 0.0, False
-        while not done:
-            obs, reward, terminated, truncated, info = env.step(policy(obs))
-            total += reward
-            done = terminated or truncated
-        returns.append(total)
-        sigmas.append(float(np.mean([s["sigma"] for s in info["statistics"]])))
+    episodes = [run_episode(env, controller, int(seed)) for seed in seeds]
     env.close()
-    return {"return": float(np.mean(returns)), "sigma": float(np.mean(sigmas))}
+    sigmas = [np.mean([s["sigma"] for s in episode.statistics]) for episode in episodes]
+    return {"return": float(np.mean([e.episode_return for e in episodes])), "sigma": float(np.mean(sigmas))}
 
 
 class EvaluationCallback(BaseCallback):
@@ -195,16 +196,25 @@ def train(args: Args) -> dict[str, Any]:
         "MlpPolicy", env, seed=args.seed, device="cpu", verbose=0, tensorboard_log=str(out / "tb") if args.tensorboard else None,
         **args.hyperparameters,
     )  # fmt: skip
+    probe = gym.make(args.env_id, **args.env_kwargs)
+    passive = evaluate_policy_on(args.env_id, args.env_kwargs, PassiveController(PlantInfo.of(probe)), args.eval_seeds)
+    probe.close()
     started = time.perf_counter()
-    callback = EvaluationCallback(args, out, started)
-    model.learn(total_timesteps=args.total_timesteps, callback=callback, progress_bar=args.progress_bar)
-    final = callback.evaluate()
+    callbacks = [EvaluationCallback(args, out, started)]
+    if args.checkpoint_every:
+        every = max(1, args.checkpoint_every // args.n_envs)  # CheckpointCallback counts vector steps
+        callbacks.append(CheckpointCallback(every, str(out / "checkpoints"), name_prefix="model", save_vecnormalize=args.normalize))
+    model.learn(total_timesteps=args.total_timesteps, callback=callbacks, progress_bar=args.progress_bar)
+    final = callbacks[0].evaluate()
     wall = time.perf_counter() - started
+    curve = callbacks[0].curve
     with open(out / "learning_curve.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(callback.curve[0]))
+        writer = csv.DictWriter(fh, fieldnames=list(curve[0]))
         writer.writeheader()
-        writer.writerows(callback.curve)
-    summary = {"training_wall_s": wall, "final": final, "best_return": callback.best, "timesteps": model.num_timesteps}
+        writer.writerows(curve)
+    plot_learning_curve(curve, passive["sigma"], f"{args.algo.upper()} on {args.env_id}", out / "learning_curve.png")
+    summary = {"training_wall_s": wall, "final": final, "best_return": callbacks[0].best, "timesteps": model.num_timesteps,
+               "passive": passive}  # fmt: skip
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     env.close()
     return summary

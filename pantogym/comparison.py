@@ -25,7 +25,7 @@ from .controllers.design import DesignModel, design_model
 from .controllers.feedforward import AUTHORITY_GAIN_RATIO, SpanFeedforward, authority_harmonics, learn_span_feedforward
 from .controllers.lqr import LQGController, LQRController, OperatingPoint, ScheduledLQRController
 from .controllers.pid import PIDController, PIDGains
-from .controllers.policy import SB3Policy
+from .controllers.policy import SHIPPED_POLICIES_DIR, SB3Policy
 from .metrics import FORCE_BANDS_HZ, band_shares
 
 __all__ = [
@@ -61,12 +61,13 @@ ROBUSTNESS_VARIANTS = {
 @dataclass
 class EpisodeResult:
     """One episode: statistics per pantograph (``pantogym.metrics`` keys + ``rms_actuator_n``),
-    band shares of the contact-force variance per pantograph, whether it ended early, and
-    optionally the contact-force trace."""
+    band shares of the contact-force variance per pantograph, whether it ended early, the sum of
+    the env's rewards, and optionally the contact-force trace."""
 
     statistics: list[dict[str, float]]
     band_share: list[list[float]]
     terminated: bool
+    episode_return: float
     share_above: list[float] = field(default_factory=list)
     trace: dict[str, np.ndarray] = field(default_factory=dict)
     plant: dict[str, Any] = field(default_factory=dict)  # what a randomised env drew (its reset info)
@@ -86,8 +87,10 @@ def run_episode(
     controller.reset()
     terminated = truncated = False
     info: dict[str, Any] = {}
+    episode_return = 0.0
     while not (terminated or truncated):
-        obs, _, terminated, truncated, info = env.step(controller(obs))
+        obs, reward, terminated, truncated, info = env.step(controller(obs))
+        episode_return += float(reward)
     result = env.unwrapped.simulator.result()
     shares = [
         band_shares(result.dt_s, result.position_m[p], result.contact_force_n[p], result.evaluation_range_m)
@@ -102,7 +105,7 @@ def run_episode(
     if keep_trace:
         trace = {"position_m": result.position_m, "contact_force_n": result.contact_force_n, "dt_s": result.dt_s,
                  "evaluation_range_m": result.evaluation_range_m}  # fmt: skip
-    return EpisodeResult(info["statistics"], shares, bool(terminated), above, trace, dict(reset_info.get("plant", {})))
+    return EpisodeResult(info["statistics"], shares, bool(terminated), episode_return, above, trace, dict(reset_info.get("plant", {})))
 
 
 def operating_point(make_env: Callable[..., gym.Env], seed: int) -> OperatingPoint:
@@ -309,6 +312,9 @@ def _row(results: Sequence[EpisodeResult], pantograph: int, passives: Sequence[E
     return row
 
 
+# env keywords of a policy's training that belong to the controller, not to the plant: a policy
+# runs with them (its sampling period and what it observes) on every plant of its case
+POLICY_INTERFACE_KWARGS = ("observation", "preview_m", "control_period_s")
 RANDOMIZED_ENV_ID = "pantogym/PantographRandomized-v0"
 RANDOMIZED_PLANT = "randomised"
 RANDOMIZED_DRAWS = ("speed_kmh", "sensor_noise_n")  # keywords the randomised env draws itself
@@ -353,7 +359,7 @@ def compare_case(
         robust = bool(randomized_seeds) and policy_env == RANDOMIZED_ENV_ID and key == (*case_key[:2], None, *case_key[3:])
         if nominal or robust:
             name = f"rl:{Path(policy_dir).name}"
-            env_kwargs = {k: v for k, v in policy_kwargs.items() if k in ("observation", "preview_m")}
+            env_kwargs = {k: v for k, v in policy_kwargs.items() if k in POLICY_INTERFACE_KWARGS}
             design.factories[name] = ((lambda p, d=policy_dir: SB3Policy.load(p, d)), env_kwargs)
             controllers.append(name)
     bandwidth = effective_bandwidth_hz(design.model)
@@ -374,6 +380,7 @@ def compare_case(
             env = gym.make(plant_env_id, **{**plant_kwargs, **env_kwargs})
             keep = keep_traces and plant_label == "nominal"
             results = [run_episode(env, factory, int(s), keep_trace=keep, share_above_hz=bandwidth) for s in plant_seeds]
+            control_period_s = env.unwrapped.control_period_s
             env.close()
             if keep:
                 traces[name] = results[0].trace
@@ -384,7 +391,8 @@ def compare_case(
                 if name == "passive":
                     row["bound_sigma"] = row["sigma"] * float(np.sqrt(np.mean([r.share_above[p] for r in results])))
                     passive[p] = row
-                row.update(controller=name, pantograph=p, plant=plant_label, seeds=[int(s) for s in plant_seeds])
+                row.update(controller=name, pantograph=p, plant=plant_label, seeds=[int(s) for s in plant_seeds],
+                           control_period_s=control_period_s)  # fmt: skip
                 row["bound_sigma"] = passive[p]["bound_sigma"]
                 row["sigma_change_pct"] = 100.0 * (row["sigma"] / passive[p]["sigma"] - 1.0)
                 row["raises_max"] = bool(row["max"] > passive[p]["max"] + 1e-9)
@@ -399,8 +407,7 @@ def compare_case(
 
 def shipped_policies() -> list[str]:
     """Directories of the policies shipped in the source tree's agents/policies/ (none if absent)."""
-    root = Path(__file__).resolve().parent.parent / "agents" / "policies"
-    return sorted(str(p.parent) for p in root.glob("*/config.json"))
+    return sorted(str(p.parent) for p in SHIPPED_POLICIES_DIR.glob("*/config.json"))
 
 
 # catenary -> the pantograph it is evaluated with

@@ -177,3 +177,23 @@ def plot_comparison(comparison: dict, directory: str | os.PathLike[str]) -> list
         fig.savefig(paths[-1], dpi=120)
         plt.close(fig)
     return paths
+
+
+def plot_learning_curve(curve: list[dict[str, float]], passive_sigma_n: float, title: str, path: str | os.PathLike[str]) -> str:
+    """The evaluation during training (rows of ``agents/train.py``'s learning_curve.csv: timesteps,
+    wall_s, return, sigma) against env steps, with the passive sigma on the same seeds. Returns the path."""
+    plt = _pyplot()
+    steps = np.array([row["timesteps"] for row in curve], dtype=float)
+    fig, (ax_return, ax_sigma) = plt.subplots(1, 2, figsize=(10, 3.6))
+    ax_return.plot(steps, [row["return"] for row in curve], "o-", ms=3)
+    ax_return.set(xlabel="env steps", ylabel="mean return (held-out seeds)")
+    ax_sigma.plot(steps, [row["sigma"] for row in curve], "o-", ms=3, label="policy")
+    ax_sigma.axhline(passive_sigma_n, color="0.5", ls="--", label=f"passive {passive_sigma_n:.1f} N")
+    ax_sigma.set(xlabel="env steps", ylabel="mean sigma (N)")
+    ax_sigma.legend(fontsize=8)
+    wall = curve[-1]["wall_s"]
+    fig.suptitle(f"{title} ({wall:.0f} s of training on this machine)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)

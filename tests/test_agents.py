@@ -51,3 +51,27 @@ def test_short_training_run_learns_and_the_policy_loads(tmp_path):
     rows, _ = compare_case("pantogym/Pantograph-v0", {"speed_kmh": 300.0}, ["passive"], [1000], [0], policies=[str(out)])
     assert [r["controller"] for r in rows] == ["passive"]
     assert np.isfinite(rows[0]["sigma"])
+
+
+def test_every_shipped_policy_loads_by_name_and_acts_in_its_env():
+    from pantogym.comparison import shipped_policies
+
+    shipped = shipped_policies()
+    assert shipped, "agents/policies/ holds no policy"
+    for directory in shipped:
+        config = json.loads((Path(directory) / "config.json").read_text())
+        env = gym.make(config["env_id"], **config["env_kwargs"])
+        policy = SB3Policy.load(env, Path(directory).name)  # one line, by name
+        assert policy.name == f"rl:{Path(directory).name}"
+        obs, _ = env.reset(seed=1000)
+        for _ in range(5):
+            action = policy(obs)
+            assert env.action_space.contains(action)
+            obs, *_ = env.step(action)
+        env.close()
+
+
+def test_an_unknown_policy_name_says_what_is_shipped():
+    env = gym.make("pantogym/Pantograph-v0")
+    with pytest.raises(FileNotFoundError, match="shipped: .*ppo-default"):
+        SB3Policy.load(env, "no-such-policy")

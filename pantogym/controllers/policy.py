@@ -1,6 +1,6 @@
 """A trained stable-baselines3 policy behind the controller interface (needs the ``rl`` extra).
 
-    policy = SB3Policy.load(PlantInfo.of(env), "agents/policies/ppo-default")
+    policy = SB3Policy.load(env, "ppo-default")  # a shipped policy's name, or a directory
     action = policy(obs)
 """
 
@@ -12,11 +12,27 @@ import pickle
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from .base import Controller, PlantInfo
 
-__all__ = ["SB3Policy"]
+__all__ = ["SB3Policy", "SHIPPED_POLICIES_DIR", "policy_directory"]
+
+# agents/policies/ of the source tree (a wheel does not carry it: pass a directory there)
+SHIPPED_POLICIES_DIR = Path(__file__).resolve().parents[2] / "agents" / "policies"
+
+
+def policy_directory(name_or_directory: str | os.PathLike[str]) -> Path:
+    """The directory of a policy: an existing directory, or the name of a shipped one."""
+    given = Path(name_or_directory)
+    for candidate in (given, SHIPPED_POLICIES_DIR / given):
+        if (candidate / "config.json").is_file():
+            return candidate
+    shipped = sorted(p.parent.name for p in SHIPPED_POLICIES_DIR.glob("*/config.json"))
+    raise FileNotFoundError(
+        f"no policy at {str(given)!r}: neither a directory written by agents/train.py nor a shipped policy (shipped: {shipped})"
+    )
 
 
 class SB3Policy(Controller):
@@ -35,12 +51,14 @@ class SB3Policy(Controller):
         self.epsilon = epsilon
 
     @classmethod
-    def load(cls, plant: PlantInfo, directory: str | os.PathLike[str], *, best: bool = True) -> SB3Policy:
-        """The policy ``agents/train.py`` wrote to ``directory``: the checkpoint with the best return
-        on the held-out training-time seeds (``best_model.zip``), or with ``best=False`` the last one."""
+    def load(cls, plant: PlantInfo | gym.Env, directory: str | os.PathLike[str], *, best: bool = True) -> SB3Policy:
+        """The policy ``agents/train.py`` wrote to ``directory`` (or the shipped policy of that name)
+        for the env ``plant`` (or its :class:`PlantInfo`): the checkpoint with the best return on
+        the held-out training-time seeds (``best_model.zip``), or with ``best=False`` the last one."""
         import stable_baselines3
 
-        directory = Path(directory)
+        plant = plant if isinstance(plant, PlantInfo) else PlantInfo.of(plant)
+        directory = policy_directory(directory)
         config = json.loads((directory / "config.json").read_text())
         algorithm = getattr(stable_baselines3, config["algo"].upper())
         prefix = "best_" if best and (directory / "best_model.zip").exists() else ""
