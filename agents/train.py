@@ -38,9 +38,10 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 import pantogym  # noqa: F401  (registers the ids)
-from pantogym.comparison import EVALUATION_SEEDS, run_episode
+from pantogym.comparison import EVALUATION_SEEDS, TRAINING_SEEDS, design_case, run_episode
 from pantogym.controllers.base import Controller, PassiveController, PlantInfo
 from pantogym.controllers.policy import SB3Policy
+from pantogym.controllers.residual import BASE_FILE, RESIDUAL_CONTROLLERS, BaseDesign, ResidualActionWrapper
 from pantogym.envs import ENV_IDS
 from pantogym.envs.sb3 import make_sb3_vec_env
 from pantogym.plotting import plot_learning_curve
@@ -78,6 +79,12 @@ class Args:
     """Write TensorBoard logs into out/tb."""
     progress_bar: bool = False
     """Show SB3's progress bar (needs tqdm and rich)."""
+    residual_on: str = ""
+    """A classical controller (pid, feedforward, pid+feedforward) to learn a residual on: designed first
+    for the env on the comparison's training seeds, saved as base.json; the env's action is then
+    clip(base + residual_scale * policy)."""
+    residual_scale: float = 0.25
+    """Range of the residual, as a fraction of the actuator's force limit."""
     hyperparameters: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments of the algorithm."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -95,7 +102,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         elif f.type == "tuple[int, ...]":
             parser.add_argument(flag, type=int, nargs="+", default=None)
         else:
-            parser.add_argument(flag, type={"int": int, "str": str}[f.type], default=None)
+            parser.add_argument(flag, type={"int": int, "str": str, "float": float}[f.type], default=None)
     given = {k: v for k, v in vars(parser.parse_args(argv)).items() if v is not None}
     values: dict[str, Any] = {}
     if given.get("config"):
@@ -114,6 +121,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
         raise SystemExit(f"algo must be one of {sorted(ALGORITHMS)}, got {args.algo!r}")
     if set(args.eval_seeds) & set(EVALUATION_SEEDS):
         raise SystemExit("eval_seeds must not be the comparison's evaluation seeds")
+    if args.residual_on and args.residual_on not in RESIDUAL_CONTROLLERS:
+        raise SystemExit(f"residual_on must be one of {RESIDUAL_CONTROLLERS}, got {args.residual_on!r}")
     if args.tensorboard:
         try:
             import tensorboard  # noqa: F401
@@ -129,10 +138,14 @@ def seed_everything(seed: int, torch_threads: int) -> None:
     torch.set_num_threads(torch_threads)
 
 
-def make_training_env(args: Args):
-    """SB3 VecEnv: the native vector env behind the SB3 adapter where the id has one."""
-    native = ENV_IDS[args.env_id][1] is not None
-    if native:
+def make_training_env(args: Args, base: BaseDesign | None):
+    """SB3 VecEnv: the native vector env behind the SB3 adapter where the id has one (and no
+    residual base asks for a wrapper around each copy)."""
+    native = ENV_IDS[args.env_id][1] is not None and base is None
+    if base is not None:
+        env = make_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, env_kwargs=args.env_kwargs,
+                           wrapper_class=ResidualActionWrapper, wrapper_kwargs={"base": base})  # fmt: skip
+    elif native:
         env = VecMonitor(make_sb3_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, **args.env_kwargs))
     else:  # make_vec_env wraps each copy in a Monitor already
         env = make_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
@@ -151,9 +164,9 @@ def evaluate_policy_on(env_id: str, env_kwargs: dict[str, Any], controller: Cont
 class EvaluationCallback(BaseCallback):
     """Evaluate on held-out seeds every ``every`` steps; keep the learning curve and the best model."""
 
-    def __init__(self, args: Args, out: Path, started: float) -> None:
+    def __init__(self, args: Args, out: Path, started: float, base: BaseDesign | None) -> None:
         super().__init__()
-        self.args, self.out, self.started = args, out, started
+        self.args, self.out, self.started, self.base = args, out, started, base
         self.curve: list[dict[str, float]] = []
         self.best = -np.inf
         self.next_at = 0
@@ -164,7 +177,7 @@ class EvaluationCallback(BaseCallback):
         if normalizer is not None:
             normalizer.save(str(self.out / "vecnormalize.pkl"))
         probe = gym.make(self.args.env_id, **self.args.env_kwargs)
-        policy = SB3Policy(PlantInfo.of(probe), self.model, normalizer.obs_rms if normalizer else None)
+        policy = SB3Policy(PlantInfo.of(probe), self.model, normalizer.obs_rms if normalizer else None, base=self.base)
         probe.close()
         result = evaluate_policy_on(self.args.env_id, self.args.env_kwargs, policy, self.args.eval_seeds)
         row = {"timesteps": self.num_timesteps, "wall_s": time.perf_counter() - self.started, **result}
@@ -190,7 +203,14 @@ def train(args: Args) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     seed_everything(args.seed, args.torch_threads)
     (out / "config.json").write_text(json.dumps(dataclasses.asdict(args), indent=2))
-    env = make_training_env(args)
+    base = None
+    if args.residual_on:
+        design = design_case(args.env_id, args.env_kwargs, [args.residual_on], TRAINING_SEEDS)
+        base = design.base_design(args.residual_on, args.residual_scale)
+        base.save(out)
+    elif (out / BASE_FILE).exists():  # a residual run's base left in out/ would be loaded with this policy
+        (out / BASE_FILE).unlink()
+    env = make_training_env(args, base)
     algorithm = ALGORITHMS[args.algo]
     model = algorithm(
         "MlpPolicy", env, seed=args.seed, device="cpu", verbose=0, tensorboard_log=str(out / "tb") if args.tensorboard else None,
@@ -200,7 +220,7 @@ def train(args: Args) -> dict[str, Any]:
     passive = evaluate_policy_on(args.env_id, args.env_kwargs, PassiveController(PlantInfo.of(probe)), args.eval_seeds)
     probe.close()
     started = time.perf_counter()
-    callbacks = [EvaluationCallback(args, out, started)]
+    callbacks = [EvaluationCallback(args, out, started, base)]
     if args.checkpoint_every:
         every = max(1, args.checkpoint_every // args.n_envs)  # CheckpointCallback counts vector steps
         callbacks.append(CheckpointCallback(every, str(out / "checkpoints"), name_prefix="model", save_vecnormalize=args.normalize))

@@ -26,11 +26,12 @@ from .controllers.feedforward import AUTHORITY_GAIN_RATIO, SpanFeedforward, auth
 from .controllers.lqr import LQGController, LQRController, OperatingPoint, ScheduledLQRController
 from .controllers.pid import PIDController, PIDGains
 from .controllers.policy import SHIPPED_POLICIES_DIR, SB3Policy
+from .controllers.residual import BaseDesign
 from .metrics import FORCE_BANDS_HZ, band_shares
 
 __all__ = [
     "TRAINING_SEEDS", "EVALUATION_SEEDS", "CONTROLLERS", "EpisodeResult", "run_episode", "operating_point", "tune_pid",
-    "effective_bandwidth_hz", "compare_case", "run_comparison", "markdown_tables", "authority_markdown",
+    "effective_bandwidth_hz", "CaseDesign", "design_case", "compare_case", "run_comparison", "markdown_tables", "authority_markdown",
 ]  # fmt: skip
 
 TRAINING_SEEDS = tuple(range(0, 100))
@@ -235,11 +236,23 @@ def _variant_kwargs(catenary: str, actuator: str, sensor_noise_n: float, variant
 
 @dataclass
 class CaseDesign:
-    """Everything tuned or learned for one case on training seeds: the controllers' factories."""
+    """Everything tuned or learned for one case on training seeds: the controllers' factories, and
+    the PID gains and learned feedforward coefficients (N, per controlled pantograph and harmonic)."""
 
     model: DesignModel
     factories: dict[str, tuple[Callable[[PlantInfo], Controller], dict[str, Any]]]
     record: dict[str, Any]
+    pid_gains: PIDGains | None = None
+    feedforward_coefficients: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def base_design(self, name: str, scale: float) -> BaseDesign:
+        """Controller ``name`` as the parameters a residual policy is trained on (see
+        :mod:`pantogym.controllers.residual`); ValueError if it fell back to passive."""
+        if name in self.record["fallbacks"] or name not in self.factories:
+            raise ValueError(f"no {name!r} design for this case: it was not designed or no design beat passive in training")
+        gains = dataclasses.asdict(self.pid_gains) if "pid" in name else None
+        coefficients = self.feedforward_coefficients[name].tolist() if "feedforward" in name else None
+        return BaseDesign(name, scale, gains, coefficients)
 
 
 def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str], training_seeds: Sequence[int]) -> CaseDesign:
@@ -255,6 +268,7 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
     record: dict[str, Any] = {"harmonics": harmonics, "wire_stiffness_n_per_m": model.wire_stiffness_n_per_m,
                               "stiffness_variation": model.stiffness_variation(), "fallbacks": []}  # fmt: skip
     factories: dict[str, tuple[Callable[[PlantInfo], Controller], dict[str, Any]]] = {"passive": (PassiveController, {})}
+    learned_coefficients: dict[str, np.ndarray] = {}
     needs_op = {"lqr", "lqr-scheduled", "lqg"} & set(controllers)
     op = operating_point(make, training_seeds[0]) if needs_op else None
     gains = None
@@ -283,13 +297,14 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
         if name in controllers:
             learned, sigmas = learn_span_feedforward(make, model, training_seeds[PID_TUNING_SEEDS:], feedback=feedback)
             record[f"{name}_learning_sigma"] = sigmas
+            learned_coefficients[name] = learned.coefficients
             factory = lambda p, c=learned.coefficients, f=feedback: _feedforward(p, c, f)  # noqa: E731
             # the learned controller is checked like the others on the tuning seeds
             kept, record[f"{name}_check"] = _pick(make, {}, {"learned": factory}, training_seeds[:PID_TUNING_SEEDS])
             factories[name] = (factory if kept else PassiveController, {})
             if not kept:
                 record["fallbacks"].append(name)
-    return CaseDesign(model, factories, record)
+    return CaseDesign(model, factories, record, gains, learned_coefficients)
 
 
 def _feedforward(plant: PlantInfo, coefficients: np.ndarray, feedback: Callable[[PlantInfo], Controller] | None) -> Controller:

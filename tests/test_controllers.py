@@ -177,3 +177,43 @@ def test_a_controller_factory_is_built_for_the_plant_drawn_at_the_reset():
     assert len(built) == 1
     assert built[0].speed_kmh == pytest.approx(result.plant["speed_kmh"])
     assert built[0].force_reference_n == pytest.approx(result.plant["uplift_force_n"])
+
+
+def _hand_base(scale=0.25):
+    from pantogym.controllers.residual import BaseDesign
+
+    gains = {"kp": 0.5, "ki_per_s": 0.0, "kd_s": 0.04, "tf_s": 0.01}
+    return BaseDesign("pid+feedforward", scale, gains, [[10.0 + 5.0j, 3.0 - 2.0j]])
+
+
+def test_base_design_round_trips_through_its_file(tmp_path):
+    from pantogym.controllers.residual import BaseDesign
+
+    base = _hand_base()
+    base.save(tmp_path)
+    loaded = BaseDesign.load(tmp_path)
+    assert loaded == base
+    controller = loaded.build(PlantInfo.of(gym.make("pantogym/Pantograph-v0")))
+    assert isinstance(controller, SpanFeedforward) and isinstance(controller.feedback, PIDController)
+    np.testing.assert_array_equal(controller.coefficients, [[10.0 + 5.0j, 3.0 - 2.0j]])
+    with pytest.raises(ValueError, match="needs feedforward_coefficients"):
+        BaseDesign("feedforward", 0.25)
+    with pytest.raises(ValueError, match="residual scale"):
+        BaseDesign("pid", 0.0, base.pid_gains)
+
+
+def test_a_zero_residual_runs_exactly_the_base_controller():
+    from pantogym.comparison import run_episode
+    from pantogym.controllers.residual import ResidualActionWrapper
+
+    base = _hand_base()
+    direct = run_episode(gym.make("pantogym/Pantograph-v0"), base.build, 1000)
+    wrapped = ResidualActionWrapper(gym.make("pantogym/Pantograph-v0"), base)
+    obs, _ = wrapped.reset(seed=1000)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = wrapped.step(np.zeros(1, dtype=np.float32))
+        done = terminated or truncated
+    assert info["statistics"][0] == direct.statistics[0]
+    passive = run_episode(gym.make("pantogym/Pantograph-v0"), PassiveController, 1000)
+    assert direct.statistics[0]["sigma"] != passive.statistics[0]["sigma"]  # the base acts

@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from .base import Controller, PlantInfo
+from .residual import BASE_FILE, BaseDesign
 
 __all__ = ["SB3Policy", "SHIPPED_POLICIES_DIR", "policy_directory"]
 
@@ -39,16 +40,26 @@ class SB3Policy(Controller):
     """Deterministic actions of an SB3 model, with the observation normalised as in training.
 
     ``obs_rms``: VecNormalize's running statistics (None when training did not normalise).
+    ``base``: for a residual policy, the classical controller its output is added to (scaled).
     """
 
     name = "rl"
 
-    def __init__(self, plant: PlantInfo, model: Any, obs_rms: Any = None, clip_obs: float = 10.0, epsilon: float = 1e-8) -> None:
+    def __init__(
+        self, plant: PlantInfo, model: Any, obs_rms: Any = None, clip_obs: float = 10.0, epsilon: float = 1e-8,
+        base: BaseDesign | None = None,
+    ) -> None:  # fmt: skip
         super().__init__(plant)
         self.model = model
         self.obs_rms = obs_rms
         self.clip_obs = clip_obs
         self.epsilon = epsilon
+        self.base = base
+        self._base_controller = base.build(plant) if base is not None else None
+
+    def reset(self) -> None:
+        if self._base_controller is not None:
+            self._base_controller.reset()
 
     @classmethod
     def load(cls, plant: PlantInfo | gym.Env, directory: str | os.PathLike[str], *, best: bool = True) -> SB3Policy:
@@ -64,12 +75,13 @@ class SB3Policy(Controller):
         prefix = "best_" if best and (directory / "best_model.zip").exists() else ""
         model = algorithm.load(directory / f"{prefix}model.zip", device="cpu")
         stats = directory / f"{prefix}vecnormalize.pkl"
+        base = BaseDesign.load(directory) if (directory / BASE_FILE).exists() else None
         if stats.exists():
             with stats.open("rb") as fh:
                 normalizer = pickle.load(fh)
-            policy = cls(plant, model, normalizer.obs_rms, normalizer.clip_obs, normalizer.epsilon)
+            policy = cls(plant, model, normalizer.obs_rms, normalizer.clip_obs, normalizer.epsilon, base=base)
         else:
-            policy = cls(plant, model)
+            policy = cls(plant, model, base=base)
         policy.name = f"rl:{directory.name}"
         return policy
 
@@ -78,7 +90,10 @@ class SB3Policy(Controller):
         if self.obs_rms is not None:
             x = np.clip((x - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon), -self.clip_obs, self.clip_obs)
         action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
-        return np.clip(np.asarray(action, dtype=np.float32).reshape(-1), -1.0, 1.0)
+        action = np.clip(np.asarray(action, dtype=np.float32).reshape(-1), -1.0, 1.0)
+        if self._base_controller is not None:  # as ResidualActionWrapper does in training
+            action = np.clip(self._base_controller(obs) + self.base.scale * action, -1.0, 1.0).astype(np.float32)
+        return action
 
     def force_command_n(self, obs: np.ndarray) -> np.ndarray:
         return self(obs).astype(float) * self.plant.force_limit_n
