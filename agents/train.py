@@ -44,7 +44,6 @@ from pantogym.controllers.policy import SB3Policy
 from pantogym.controllers.residual import BASE_FILE, RESIDUAL_CONTROLLERS, BaseDesign, ResidualActionWrapper
 from pantogym.envs import ENV_IDS
 from pantogym.envs.sb3 import make_sb3_vec_env
-from pantogym.envs.wrappers import SectionWeightedReward
 from pantogym.plotting import plot_learning_curve
 
 ALGORITHMS = {"ppo": PPO, "sac": SAC, "td3": TD3}
@@ -86,9 +85,6 @@ class Args:
     clip(base + residual_scale * policy)."""
     residual_scale: float = 0.25
     """Range of the residual, as a fraction of the actuator's force limit."""
-    reward_outside_section: float = 1.0
-    """Weight of the reward while no controlled pantograph is in the evaluation section
-    (pantogym.envs.wrappers.SectionWeightedReward); 1 trains on the env's own reward."""
     hyperparameters: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments of the algorithm."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -142,33 +138,24 @@ def seed_everything(seed: int, torch_threads: int) -> None:
     torch.set_num_threads(torch_threads)
 
 
-def wrap_env(env: gym.Env, base: BaseDesign | None, reward_outside_section: float) -> gym.Env:
-    """One copy as training sees it: with the residual's base and the section-weighted reward."""
-    if base is not None:
-        env = ResidualActionWrapper(env, base)
-    if reward_outside_section != 1.0:
-        env = SectionWeightedReward(env, reward_outside_section)
-    return env
-
-
 def make_training_env(args: Args, base: BaseDesign | None):
-    """SB3 VecEnv: the native vector env behind the SB3 adapter where the id has one and no
-    wrapper is needed around each copy; SB3's make_vec_env otherwise."""
-    wrapped = base is not None or args.reward_outside_section != 1.0
-    if ENV_IDS[args.env_id][1] is not None and not wrapped:
+    """SB3 VecEnv: the native vector env behind the SB3 adapter where the id has one (and no
+    residual base asks for a wrapper around each copy)."""
+    native = ENV_IDS[args.env_id][1] is not None and base is None
+    if base is not None:
+        env = make_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, env_kwargs=args.env_kwargs,
+                           wrapper_class=ResidualActionWrapper, wrapper_kwargs={"base": base})  # fmt: skip
+    elif native:
         env = VecMonitor(make_sb3_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, **args.env_kwargs))
-    else:  # make_vec_env wraps each copy in a Monitor (the env's own reward) before wrap_env
-        wrapper_kwargs = {"base": base, "reward_outside_section": args.reward_outside_section}
-        env = make_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, env_kwargs=args.env_kwargs, wrapper_class=wrap_env,
-                           wrapper_kwargs=wrapper_kwargs)  # fmt: skip
+    else:  # make_vec_env wraps each copy in a Monitor already
+        env = make_vec_env(args.env_id, n_envs=args.n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
     return VecNormalize(env, norm_obs=True, norm_reward=False) if args.normalize else env
 
 
-def evaluate_policy_on(args: Args, controller: Controller) -> dict[str, float]:
-    """Mean return (of the training reward: section-weighted if so) and mean sigma (over the
-    pantographs too) of ``controller``'s episodes on ``args.eval_seeds``."""
-    env = wrap_env(gym.make(args.env_id, **args.env_kwargs), None, args.reward_outside_section)
-    episodes = [run_episode(env, controller, int(seed)) for seed in args.eval_seeds]
+def evaluate_policy_on(env_id: str, env_kwargs: dict[str, Any], controller: Controller, seeds: tuple[int, ...]) -> dict[str, float]:
+    """Mean return and mean sigma (over the pantographs too) of ``controller``'s episodes on ``seeds``."""
+    env = gym.make(env_id, **env_kwargs)
+    episodes = [run_episode(env, controller, int(seed)) for seed in seeds]
     env.close()
     sigmas = [np.mean([s["sigma"] for s in episode.statistics]) for episode in episodes]
     return {"return": float(np.mean([e.episode_return for e in episodes])), "sigma": float(np.mean(sigmas))}
@@ -192,7 +179,7 @@ class EvaluationCallback(BaseCallback):
         probe = gym.make(self.args.env_id, **self.args.env_kwargs)
         policy = SB3Policy(PlantInfo.of(probe), self.model, normalizer.obs_rms if normalizer else None, base=self.base)
         probe.close()
-        result = evaluate_policy_on(self.args, policy)
+        result = evaluate_policy_on(self.args.env_id, self.args.env_kwargs, policy, self.args.eval_seeds)
         row = {"timesteps": self.num_timesteps, "wall_s": time.perf_counter() - self.started, **result}
         self.curve.append(row)
         line = f"  {row['timesteps']:>8d} steps  {row['wall_s']:7.1f} s  return {row['return']:9.3f}  sigma {row['sigma']:6.2f} N"
@@ -230,7 +217,7 @@ def train(args: Args) -> dict[str, Any]:
         **args.hyperparameters,
     )  # fmt: skip
     probe = gym.make(args.env_id, **args.env_kwargs)
-    passive = evaluate_policy_on(args, PassiveController(PlantInfo.of(probe)))
+    passive = evaluate_policy_on(args.env_id, args.env_kwargs, PassiveController(PlantInfo.of(probe)), args.eval_seeds)
     probe.close()
     started = time.perf_counter()
     callbacks = [EvaluationCallback(args, out, started, base)]

@@ -212,27 +212,3 @@ def test_ppo_runs_on_the_env():
     assert model.num_timesteps >= 256
     action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(action)
-
-
-def test_section_weighted_reward_scales_only_outside_the_evaluation_section():
-    from pantogym.envs.wrappers import SectionWeightedReward
-
-    plain = gym.make("pantogym/Pantograph-v0")
-    weighted = SectionWeightedReward(gym.make("pantogym/Pantograph-v0"), 0.1)
-    plain.reset(seed=3)
-    weighted.reset(seed=3)
-    start, end = plain.unwrapped.simulator.catenary.config.evaluation_range_m
-    seen = set()
-    done = False
-    while not done:
-        action = np.zeros(1, dtype=np.float32)
-        _, reward, terminated, truncated, _ = plain.step(action)
-        _, scaled, *_ = weighted.step(action)
-        x = plain.unwrapped.simulator.positions_m[0]
-        inside = start <= x <= end
-        seen.add(inside)
-        assert scaled == pytest.approx(reward if inside else 0.1 * reward, rel=1e-12, abs=0.0)
-        done = terminated or truncated
-    assert seen == {True, False}
-    with pytest.raises(ValueError, match="outside_weight"):
-        SectionWeightedReward(gym.make("pantogym/Pantograph-v0"), 1.5)
