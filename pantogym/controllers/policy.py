@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -73,7 +74,10 @@ class SB3Policy(Controller):
         config = json.loads((directory / "config.json").read_text())
         algorithm = getattr(stable_baselines3, config["algo"].upper())
         prefix = "best_" if best and (directory / "best_model.zip").exists() else ""
-        model = algorithm.load(directory / f"{prefix}model.zip", device="cpu")
+        with warnings.catch_warnings():
+            # an n-step SAC saved its replay-buffer class; loading for inference sets up no buffer
+            warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored because a custom `replay_buffer_class`")
+            model = algorithm.load(directory / f"{prefix}model.zip", device="cpu")
         stats = directory / f"{prefix}vecnormalize.pkl"
         base = BaseDesign.load(directory) if (directory / BASE_FILE).exists() else None
         if stats.exists():
