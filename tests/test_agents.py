@@ -75,3 +75,39 @@ def test_an_unknown_policy_name_says_what_is_shipped():
     env = gym.make("pantogym/Pantograph-v0")
     with pytest.raises(FileNotFoundError, match="shipped: .*ppo-default"):
         SB3Policy.load(env, "no-such-policy")
+
+
+def _train(tmp_path, *flags):
+    out = tmp_path / "run"
+    cmd = [sys.executable, str(ROOT / "agents" / "train.py"), "--out", str(out), "--eval-seeds", "500", *flags]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_training_runs_end_to_end(tmp_path, algo):
+    out = _train(tmp_path, "--algo", algo, "--n-envs", "1", "--total-timesteps", "600", "--eval-every", "600", "--checkpoint-every", "300")
+    for name in ("model.zip", "best_model.zip", "vecnormalize.pkl", "learning_curve.csv", "learning_curve.png", "summary.json"):
+        assert (out / name).is_file(), name
+    assert sorted(p.name for p in (out / "checkpoints").glob("model_*_steps.zip")) == ["model_300_steps.zip", "model_600_steps.zip"]
+    env = gym.make("pantogym/Pantograph-v0")
+    policy = SB3Policy.load(env, out)
+    obs, _ = env.reset(seed=1000)
+    assert env.action_space.contains(policy(obs))
+
+
+def test_a_residual_policy_saves_its_base_and_acts_on_top_of_it(tmp_path):
+    from pantogym.controllers.feedforward import SpanFeedforward
+
+    out = _train(tmp_path, "--residual-on", "feedforward", "--n-envs", "2", "--total-timesteps", "512", "--eval-every", "512")
+    assert (out / "base.json").is_file()
+    env = gym.make("pantogym/Pantograph-v0")
+    policy = SB3Policy.load(env, out)
+    assert isinstance(policy._base_controller, SpanFeedforward)
+    obs, _ = env.reset(seed=1000)
+    policy.reset()
+    base = policy.base.build(PlantInfo.of(env))
+    # the action is the base's plus at most the residual's range
+    gap = np.abs(policy(obs) - base(obs))
+    assert np.all(gap <= policy.base.scale + 1e-6)
