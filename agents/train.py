@@ -9,8 +9,8 @@ A config TOML holds the arguments below (top-level keys), the algorithm's keywor
 ``vecnormalize.pkl`` / ``best_vecnormalize.pkl`` (observation statistics, when ``normalize``), the
 resolved ``config.json``, ``learning_curve.csv`` and ``learning_curve.png`` (evaluation on held-out
 training-time seeds every ``eval_every`` steps: mean return and mean sigma, and the passive sigma
-on those seeds), ``summary.json`` (wall time, final evaluation) and with ``checkpoint_every``
-``checkpoints/model_<steps>.zip``.
+on those seeds), ``summary.json`` (wall time, final evaluation), with ``checkpoint_every``
+``checkpoints/model_<steps>.zip`` and with ``residual_on`` the base controller's ``base.json``.
 Seeds: Python, NumPy, torch and the env from ``seed``; the evaluation during training uses
 ``eval_seeds``, never the comparison's evaluation seeds (``pantogym.comparison.EVALUATION_SEEDS``).
 """
@@ -203,13 +203,14 @@ def train(args: Args) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     seed_everything(args.seed, args.torch_threads)
     (out / "config.json").write_text(json.dumps(dataclasses.asdict(args), indent=2))
-    base = None
+    base, design_started = None, time.perf_counter()
     if args.residual_on:
         design = design_case(args.env_id, args.env_kwargs, [args.residual_on], TRAINING_SEEDS)
         base = design.base_design(args.residual_on, args.residual_scale)
         base.save(out)
     elif (out / BASE_FILE).exists():  # a residual run's base left in out/ would be loaded with this policy
         (out / BASE_FILE).unlink()
+    design_wall = time.perf_counter() - design_started
     env = make_training_env(args, base)
     algorithm = ALGORITHMS[args.algo]
     model = algorithm(
@@ -234,7 +235,7 @@ def train(args: Args) -> dict[str, Any]:
         writer.writerows(curve)
     plot_learning_curve(curve, passive["sigma"], f"{args.algo.upper()} on {args.env_id}", out / "learning_curve.png")
     summary = {"training_wall_s": wall, "final": final, "best_return": callbacks[0].best, "timesteps": model.num_timesteps,
-               "passive": passive}  # fmt: skip
+               "passive": passive, "base_design_wall_s": design_wall if base is not None else None}  # fmt: skip
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     env.close()
     return summary
