@@ -227,8 +227,7 @@ def _variant_kwargs(catenary: str, actuator: str, sensor_noise_n: float, variant
     cat = load_catenary(catenary)
     act = load_actuator(actuator)
     if "tension_scale" in variant:
-        wire = dataclasses.replace(cat.contact_wire, tension_n=cat.contact_wire.tension_n * variant["tension_scale"])
-        cat = dataclasses.replace(cat, contact_wire=wire)
+        cat = cat.scaled(contact_tension_scale=variant["tension_scale"])
     if "lag_scale" in variant:
         act = dataclasses.replace(act, time_constant_s=act.time_constant_s * variant["lag_scale"])
     return {"catenary": cat, "actuator": act, "sensor_noise_n": sensor_noise_n * variant.get("noise_scale", 1.0)}

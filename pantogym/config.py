@@ -229,6 +229,18 @@ class CatenaryConfig:
         """Wave speed of the contact wire as a taut string, sqrt(T / rho), in m/s."""
         return math.sqrt(self.contact_wire.tension_n / self.contact_wire.linear_mass_kg_per_m)
 
+    def scaled(self, *, contact_tension_scale: float = 1.0, damping_scale: float = 1.0) -> CatenaryConfig:
+        """This line off its design point (robustness studies, the randomised env): the contact
+        wire's tension and both Rayleigh damping coefficients times the factors; the name stays."""
+        for key, factor in (("contact_tension_scale", contact_tension_scale), ("damping_scale", damping_scale)):
+            if not (math.isfinite(factor) and factor > 0.0):
+                raise ConfigError(f"{self.source}: {key}: must be a positive finite factor, got {factor}")
+        wire = dataclasses.replace(self.contact_wire, tension_n=self.contact_wire.tension_n * contact_tension_scale)
+        damping = dataclasses.replace(
+            self.damping, alpha_per_s=self.damping.alpha_per_s * damping_scale, beta_s=self.damping.beta_s * damping_scale
+        )
+        return dataclasses.replace(self, contact_wire=wire, damping=damping)
+
     def _validate(self) -> None:
         where = self.source
         count = self.spans.count

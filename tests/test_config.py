@@ -445,3 +445,18 @@ def test_pantograph_config_hash() -> None:
     stronger = dataclasses.replace(config, uplift=dataclasses.replace(config.uplift, static_force_n=130.0))
     assert config_hash(stronger) != base
     assert config_hash(dataclasses.replace(config, description="")) == base
+
+
+def test_a_scaled_catenary_changes_only_the_tension_and_damping() -> None:
+    base = load_catenary("benchmark-2015")
+    variant = base.scaled(contact_tension_scale=1.1, damping_scale=2.0)
+    assert variant.contact_wire.tension_n == pytest.approx(1.1 * base.contact_wire.tension_n)
+    assert variant.damping.alpha_per_s == pytest.approx(2.0 * base.damping.alpha_per_s)
+    assert variant.damping.beta_s == pytest.approx(2.0 * base.damping.beta_s)
+    restored = dataclasses.replace(variant, contact_wire=base.contact_wire, damping=base.damping)
+    assert restored == base  # nothing else moved
+    assert base.scaled() == base
+    with pytest.raises(ConfigError, match="contact_tension_scale"):
+        base.scaled(contact_tension_scale=0.0)
+    with pytest.raises(ConfigError, match="damping_scale"):
+        base.scaled(damping_scale=math.nan)

@@ -77,16 +77,7 @@ class RandomizedPantographEnv(PantographEnv):
         if "speed_kmh" in kwargs:
             raise ValueError("speed_kmh is drawn at each reset in the randomised environment; use pantogym/Pantograph-v0 for a fixed speed")
         base = load_catenary(catenary)
-        self._catenary_bank = [
-            dataclasses.replace(
-                base,
-                contact_wire=dataclasses.replace(base.contact_wire, tension_n=base.contact_wire.tension_n * tension),
-                damping=dataclasses.replace(
-                    base.damping, alpha_per_s=base.damping.alpha_per_s * damping, beta_s=base.damping.beta_s * damping
-                ),
-            )
-            for tension, damping in CATENARY_BANK
-        ]
+        self._catenary_bank = [base.scaled(contact_tension_scale=tension, damping_scale=damping) for tension, damping in CATENARY_BANK]
         self._pantograph_config = load_pantograph(pantograph)
         self._actuator_config = load_actuator(actuator)
         low_speed = RANDOMIZATION_RANGES["speed_kmh"][0]
