@@ -24,6 +24,7 @@ import json
 import random
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -152,8 +153,11 @@ def make_training_env(args: Args, base: BaseDesign | None):
     return VecNormalize(env, norm_obs=True, norm_reward=False) if args.normalize else env
 
 
-def evaluate_policy_on(env_id: str, env_kwargs: dict[str, Any], controller: Controller, seeds: tuple[int, ...]) -> dict[str, float]:
-    """Mean return and mean sigma (over the pantographs too) of ``controller``'s episodes on ``seeds``."""
+def evaluate_policy_on(
+    env_id: str, env_kwargs: dict[str, Any], controller: Callable[[PlantInfo], Controller], seeds: tuple[int, ...]
+) -> dict[str, float]:  # fmt: skip
+    """Mean return and mean sigma (over the pantographs too) of the episodes on ``seeds`` of the
+    controller ``controller`` builds for the env (``comparison.run_episode``'s factory)."""
     env = gym.make(env_id, **env_kwargs)
     episodes = [run_episode(env, controller, int(seed)) for seed in seeds]
     env.close()
@@ -176,9 +180,8 @@ class EvaluationCallback(BaseCallback):
         normalizer = self.model.get_env() if isinstance(self.model.get_env(), VecNormalize) else None
         if normalizer is not None:
             normalizer.save(str(self.out / "vecnormalize.pkl"))
-        probe = gym.make(self.args.env_id, **self.args.env_kwargs)
-        policy = SB3Policy(PlantInfo.of(probe), self.model, normalizer.obs_rms if normalizer else None, base=self.base)
-        probe.close()
+        obs_rms = normalizer.obs_rms if normalizer else None
+        policy = lambda plant: SB3Policy(plant, self.model, obs_rms, base=self.base)  # noqa: E731
         result = evaluate_policy_on(self.args.env_id, self.args.env_kwargs, policy, self.args.eval_seeds)
         row = {"timesteps": self.num_timesteps, "wall_s": time.perf_counter() - self.started, **result}
         self.curve.append(row)
@@ -217,9 +220,7 @@ def train(args: Args) -> dict[str, Any]:
         "MlpPolicy", env, seed=args.seed, device="cpu", verbose=0, tensorboard_log=str(out / "tb") if args.tensorboard else None,
         **args.hyperparameters,
     )  # fmt: skip
-    probe = gym.make(args.env_id, **args.env_kwargs)
-    passive = evaluate_policy_on(args.env_id, args.env_kwargs, PassiveController(PlantInfo.of(probe)), args.eval_seeds)
-    probe.close()
+    passive = evaluate_policy_on(args.env_id, args.env_kwargs, PassiveController, args.eval_seeds)
     started = time.perf_counter()
     callbacks = [EvaluationCallback(args, out, started, base)]
     if args.checkpoint_every:

@@ -392,8 +392,10 @@ def compare_case(
         for name in ("passive", *[c for c in controllers if c != "passive"]):
             factory, env_kwargs = design.factories[name]
             env = gym.make(plant_env_id, **{**plant_kwargs, **env_kwargs})
+            # the randomised env draws a plant per reset: there the controller is built per episode
+            controller = factory if plant_env_id == RANDOMIZED_ENV_ID else factory(PlantInfo.of(env))
             keep = keep_traces and plant_label == "nominal"
-            results = [run_episode(env, factory, int(s), keep_trace=keep, share_above_hz=bandwidth) for s in plant_seeds]
+            results = [run_episode(env, controller, int(s), keep_trace=keep, share_above_hz=bandwidth) for s in plant_seeds]
             control_period_s = env.unwrapped.control_period_s
             env.close()
             if keep:

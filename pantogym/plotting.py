@@ -170,7 +170,7 @@ def plot_comparison(comparison: dict, directory: str | os.PathLike[str]) -> list
                 ax.plot(speeds, change, "o", ms=4, label=f"{r['controller']} (mean {r['sigma_change_pct']:+.0f} %)")
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set(xlabel="drawn speed (km/h)", ylabel="sigma against passive, same plant (%)",
-               title=f"{r['catenary']}: nominal designs on {len(speeds)} randomised plants")  # fmt: skip
+               title=f"{passive['catenary']}: nominal designs on {len(speeds)} randomised plants")  # fmt: skip
         ax.legend(fontsize=7, ncol=2)
         fig.tight_layout()
         paths.append(os.path.join(directory, "randomized_plants.png"))

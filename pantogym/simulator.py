@@ -25,7 +25,7 @@ import numpy as np
 from .arguments import positive_number
 from .catenary.modal import ModalCatenary, build_modal_catenary
 from .catenary.model import CatenaryModel, build_catenary_model
-from .config import CatenaryConfig, PantographConfig
+from .config import ACTUATOR_TARGETS, CatenaryConfig, PantographConfig
 from .kernels.common import (
     DIAG_MAX_SLACK_ITERATIONS,
     DIAG_REFACTORISATIONS,
@@ -149,8 +149,8 @@ class Simulator:
             start_m=start_m, dt_s=dt_s, model=model, cutoff_hz=cutoff_hz, record=record, allow_supercritical=allow_supercritical,
             height_irregularity=height_irregularity, actuator_on=actuator_on,
         )  # fmt: skip
-        if actuator_on not in ("frame", "head"):
-            raise ValueError(f"actuator_on must be 'frame' or 'head', got {actuator_on!r}")
+        if actuator_on not in ACTUATOR_TARGETS:
+            raise ValueError(f"actuator_on must be one of {ACTUATOR_TARGETS}, got {actuator_on!r}")
         if model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
         if dt_s is None:
