@@ -1,7 +1,7 @@
 """Train a stable-baselines3 agent (PPO, SAC or TD3) on a pantogym environment, reproducibly.
 
     python agents/train.py --config configs/agents/ppo-default.toml --seed 0
-    python agents/train.py --algo sac --env-id pantogym/Pantograph-v0 --total-timesteps 50000 --out agents/runs/sac-try
+    python agents/train.py --algo sac --env-id pantogym/Pantograph-v1 --total-timesteps 50000 --out agents/runs/sac-try
 
 A config TOML holds the arguments below (top-level keys), the algorithm's keyword arguments in
 ``[hyperparameters]`` and the env's in ``[env_kwargs]``; command-line flags override it. Written to
@@ -24,6 +24,7 @@ import json
 import random
 import sys
 import time
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +32,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import tomllib
 import torch
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
@@ -56,7 +56,7 @@ class Args:
     """TOML file with these arguments (top-level keys), [hyperparameters] and [env_kwargs]."""
     algo: str = "ppo"
     """ppo, sac or td3 (stable-baselines3)."""
-    env_id: str = "pantogym/Pantograph-v0"
+    env_id: str = "pantogym/Pantograph-v1"
     """Any pantogym id."""
     seed: int = 0
     """Seeds Python, NumPy, torch, the algorithm and the training envs (copy i: seed + i)."""

@@ -8,8 +8,8 @@ imported here):
 * :func:`build_catenary_model`: the static state (dropper positions, lengths, tensions, contact-wire
   height, static elasticity) and FE matrices of a catenary;
 * :mod:`pantogym.metrics`: EN 50317/50318 statistics and EN 50367 checks;
-* Gymnasium ids ``pantogym/Pantograph-v0``, ``pantogym/PantographRandomized-v0`` and
-  ``pantogym/DualPantograph-v0``, registered here;
+* Gymnasium ids ``pantogym/Pantograph-v1``, ``pantogym/PantographRandomized-v1`` and
+  ``pantogym/DualPantograph-v1``, registered here;
 * :func:`design_model`: the linear design model (python-control ``StateSpace``), loaded on first use;
   the classical controllers are in :mod:`pantogym.controllers`.
 """
@@ -20,9 +20,9 @@ from .envs import register_envs
 from .metrics import contact_statistics, en50367_checks
 from .simulator import DEFAULT_DT_S, SimulationError, SimulationResult, Simulator, simulate
 
-register_envs()
+__version__ = "0.2.0.dev0"  # the one place the version is set (pyproject.toml reads it)
 
-__version__ = "0.1.0"
+register_envs()
 
 
 def __getattr__(name: str):
@@ -34,6 +34,7 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'pantogym' has no attribute {name!r}")
 
 __all__ = [
+    "__version__",
     "CatenaryConfig",
     "CatenaryModel",
     "ConfigError",

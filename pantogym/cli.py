@@ -1,4 +1,4 @@
-"""The ``pantogym`` command: validate, simulate, static, convergence, agreement, compare, bench."""
+"""The ``pantogym`` command: validate, simulate, static, configs, convergence, agreement, compare, bench."""
 
 from __future__ import annotations
 
@@ -6,10 +6,12 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError
+from . import __version__
+from .config import CONFIG_KINDS, ConfigError
 
 OK = "pass"
 FAIL = "FAIL"
@@ -129,6 +131,58 @@ def _cmd_static(args: argparse.Namespace) -> int:
     return 0
 
 
+def _config_listing(kinds: list[str]) -> dict:
+    """Every named config of ``kinds`` in the folders searched, in their order: the one a name loads
+    first, and the paths of those it shadows; with its description, or the error that stops it loading."""
+    from .config import config_dirs, load_actuator, load_catenary, load_pantograph, shipped_config_dir
+
+    loaders = {"catenary": load_catenary, "pantograph": load_pantograph, "actuator": load_actuator}
+    shipped = shipped_config_dir().resolve()
+    folders: list[dict] = []
+    for folder in config_dirs():
+        if any(f["resolved"] == folder.resolve() for f in folders):
+            continue  # $PANTOGYM_CONFIG_DIR naming the shipped folder itself
+        source = "shipped" if folder.resolve() == shipped else "user"
+        folders.append({"dir": str(folder), "source": source, "exists": folder.is_dir(), "resolved": folder.resolve()})
+    configs: dict[str, list[dict]] = {}
+    for kind in kinds:
+        found: dict[str, dict] = {}
+        for folder in folders:
+            for path in sorted((Path(folder["dir"]) / kind).glob("*.toml")):
+                if path.stem in found:
+                    found[path.stem]["shadows"].append({"source": folder["source"], "path": str(path)})
+                    continue
+                entry = {"name": path.stem, "source": folder["source"], "path": str(path), "description": "", "shadows": []}
+                try:
+                    entry["description"] = " ".join(loaders[kind](path).description.split())
+                except ConfigError as exc:
+                    entry["error"] = str(exc)
+                found[path.stem] = entry
+        configs[kind] = sorted(found.values(), key=lambda e: e["name"])
+    search_path = [{k: v for k, v in f.items() if k != "resolved"} for f in folders]
+    return {"search_path": search_path, "configs": configs}
+
+
+def _cmd_configs(args: argparse.Namespace) -> int:
+    listing = _config_listing(args.kind or list(CONFIG_KINDS))
+    if args.json:
+        print(json.dumps(listing, indent=2))
+        return 0
+    print("searched in this order (the first config of a name is the one it loads):")
+    for i, folder in enumerate(listing["search_path"], 1):
+        where = "$PANTOGYM_CONFIG_DIR" if folder["source"] == "user" else "installed with pantogym"
+        print(f"  {i}. {folder['dir']} ({folder['source']}: {where}{'' if folder['exists'] else ', no such folder'})")
+    for kind, entries in listing["configs"].items():
+        rows = []
+        for e in entries:
+            source = e["source"] + "".join(f" (shadows {s['source']})" for s in e["shadows"])
+            description = f"INVALID: {e['error']}" if "error" in e else e["description"]
+            rows.append([e["name"], source, description, e["path"]])
+        print(f"\n{kind} configs")
+        print(_table(["name", "source", "description", "path"], rows) if rows else "  (none)")
+    return 0
+
+
 def _cmd_convergence(args: argparse.Namespace) -> int:
     from .studies import convergence_study
 
@@ -186,8 +240,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     policies = shipped_policies() if args.policies is None else args.policies
     result = run_comparison(
         controllers=args.controllers or CONTROLLERS, speeds_kmh=args.speeds, catenaries=args.catenaries, actuators=args.actuators,
-        n_seeds=args.seeds, dual=not args.no_dual, robustness=not args.no_robustness, workers=args.workers, policies=policies,
-        randomized_episodes=args.randomized_episodes,
+        n_seeds=args.n_seeds, seeds=args.seeds, dual=not args.no_dual, robustness=not args.no_robustness, workers=args.workers,
+        policies=policies, randomized_episodes=args.randomized_episodes,
         progress=None if args.json else progress,
     )  # fmt: skip
     rows = result["rows"]
@@ -252,10 +306,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _bench_envs(args: argparse.Namespace) -> int:
     from .studies import bench_env, bench_vector_env
 
-    cases = [("pantogym/Pantograph-v0", {}), ("pantogym/Pantograph-v0", {"catenary": "en50318-2002", "pantograph": "en50318-2002",
-             "speed_kmh": 300.0}), ("pantogym/DualPantograph-v0", {})]  # fmt: skip
+    cases = [("pantogym/Pantograph-v1", {}), ("pantogym/Pantograph-v1", {"catenary": "en50318-2002", "pantograph": "en50318-2002",
+             "speed_kmh": 300.0}), ("pantogym/DualPantograph-v1", {})]  # fmt: skip
     rows = [bench_env(env_id, episodes=args.repeats, **kwargs) for env_id, kwargs in cases]
-    vector_rows = [bench_vector_env("pantogym/Pantograph-v0", n, episodes=args.repeats) for n in args.num_envs]
+    vector_rows = [bench_vector_env("pantogym/Pantograph-v1", n, episodes=args.repeats) for n in args.num_envs]
     if args.json:
         print(json.dumps({"single": rows, "vector": vector_rows}, indent=2))
         return 0
@@ -287,6 +341,7 @@ def _add_model_argument(parser: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pantogym", description="Pantograph-catenary simulator and environments.")
+    parser.add_argument("--version", action="version", version=f"pantogym {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("validate", help="EN 50318:2002 conformity at 250 and 300 km/h (exit 1 if any quantity fails)")
@@ -314,6 +369,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE.png", help="plot the elasticity along the span")
     p.set_defaults(func=_cmd_static)
 
+    p = sub.add_parser("configs", help="every named config (catenary, pantograph, actuator): description, source, file")
+    p.add_argument("--kind", action="append", choices=CONFIG_KINDS, help="only this kind (repeatable; default: every kind)")
+    p.add_argument("--json", action="store_true", help="print the search path and the configs as JSON")
+    p.set_defaults(func=_cmd_configs)
+
     p = sub.add_parser("convergence", help="convergence of a model in its numerical parameters on the validation cases")
     p.add_argument("--json", action="store_true", help="print JSON")
     _add_model_argument(p)
@@ -328,11 +388,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speeds", nargs="+", type=float, default=[250.0, 300.0, 320.0, 350.0], help="speeds in km/h")
     p.add_argument("--catenaries", nargs="+", default=["en50318-2002", "benchmark-2015"], help="catenary configs")
     p.add_argument("--actuators", nargs="+", default=["frame-20ms"], help="actuator configs")
-    p.add_argument("--seeds", type=int, default=3, help="evaluation seeds per row (1000, 1001, ...)")
+    p.add_argument("--n-seeds", type=int, default=3, help="evaluation seeds per row: the first N of 1000, 1001, ... (default 3)")
+    p.add_argument("--seeds", nargs="+", type=int, default=None,
+                   help="explicit evaluation seeds for every row and the randomised plants (not 0-99, the training seeds)")
     p.add_argument("--no-dual", action="store_true", help="skip the dual-pantograph case")
     p.add_argument("--no-robustness", action="store_true", help="skip the off-design block (variants and randomised plants)")
     p.add_argument("--randomized-episodes", type=int, default=20,
-                   help="plants of PantographRandomized-v0 (evaluation seeds 1000, 1001, ...) in the off-design block")
+                   help="plants of PantographRandomized-v1 (evaluation seeds 1000, 1001, ...) in the off-design block (without --seeds)")
     p.add_argument("--policies", nargs="*", default=None,
                    help="directories of trained policies (agents/train.py) to add (default: the shipped ones in agents/policies/)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes running the cases (default: one per core)")

@@ -2,7 +2,7 @@
 
 Every row is one (controller, catenary, speed, actuator, plant variant) on the full nonlinear
 simulator through the env. Tuning and learning runs use ``TRAINING_SEEDS`` only; every reported
-figure comes from ``EVALUATION_SEEDS`` (on ``Pantograph-v0`` a seed draws the sensor noise).
+figure comes from ``EVALUATION_SEEDS`` (on ``Pantograph-v1`` a seed draws the sensor noise).
 """
 
 from __future__ import annotations
@@ -31,7 +31,8 @@ from .metrics import FORCE_BANDS_HZ, band_shares
 
 __all__ = [
     "TRAINING_SEEDS", "EVALUATION_SEEDS", "CONTROLLERS", "EpisodeResult", "run_episode", "operating_point", "tune_pid",
-    "effective_bandwidth_hz", "CaseDesign", "design_case", "compare_case", "run_comparison", "markdown_tables", "authority_markdown",
+    "effective_bandwidth_hz", "CaseDesign", "design_case", "compare_case", "check_evaluation_seeds", "run_comparison", "markdown_tables",
+    "authority_markdown",
 ]  # fmt: skip
 
 TRAINING_SEEDS = tuple(range(0, 100))
@@ -329,18 +330,19 @@ def _row(results: Sequence[EpisodeResult], pantograph: int, passives: Sequence[E
 # env keywords of a policy's training that belong to the controller, not to the plant: a policy
 # runs with them (its sampling period and what it observes) on every plant of its case
 POLICY_INTERFACE_KWARGS = ("observation", "preview_m", "control_period_s")
-RANDOMIZED_ENV_ID = "pantogym/PantographRandomized-v0"
+RANDOMIZED_ENV_ID = "pantogym/PantographRandomized-v1"
 RANDOMIZED_PLANT = "randomised"
 RANDOMIZED_DRAWS = ("speed_kmh", "sensor_noise_n")  # keywords the randomised env draws itself
 
 
-def _policy_case(policy_dir: str) -> tuple[str, tuple, dict[str, Any]]:
-    """(env id, plant key, env keywords) a policy written by agents/train.py was trained on."""
+def _policy_case(policy_dir: str) -> tuple[str, tuple, dict[str, Any], list[int]]:
+    """(env id, plant key, env keywords, held-out seeds that picked its best checkpoint) of a
+    policy written by agents/train.py."""
     config = json.loads((Path(policy_dir) / "config.json").read_text())
     env = gym.make(config["env_id"], **config["env_kwargs"])
     key = _plant_key(env, with_speed=config["env_id"] != RANDOMIZED_ENV_ID)
     env.close()
-    return config["env_id"], key, config["env_kwargs"]
+    return config["env_id"], key, config["env_kwargs"], list(config.get("eval_seeds", []))
 
 
 def _plant_key(env: gym.Env, *, with_speed: bool = True) -> tuple:
@@ -368,10 +370,13 @@ def compare_case(
     probe.close()
     controllers = list(controllers)
     for policy_dir in policies:
-        policy_env, key, policy_kwargs = _policy_case(policy_dir)
+        policy_env, key, policy_kwargs, selection_seeds = _policy_case(policy_dir)
         nominal = policy_env == env_id and key == case_key
         robust = bool(randomized_seeds) and policy_env == RANDOMIZED_ENV_ID and key == (*case_key[:2], None, *case_key[3:])
         if nominal or robust:
+            picked_on = sorted(set(selection_seeds) & set(seeds if nominal else randomized_seeds))
+            if picked_on:
+                raise ValueError(f"seeds {picked_on} picked the best checkpoint of the policy {policy_dir}; evaluate it on other seeds")
             name = f"rl:{Path(policy_dir).name}"
             env_kwargs = {k: v for k, v in policy_kwargs.items() if k in POLICY_INTERFACE_KWARGS}
             design.factories[name] = ((lambda p, d=policy_dir: SB3Policy.load(p, d)), env_kwargs)
@@ -436,7 +441,7 @@ def _run_job(job: tuple) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
     kwargs = {"catenary": catenary, "pantograph": PANTOGRAPH_OF[catenary], "speed_kmh": float(speed), "actuator": actuator, **extra}
     label = f"{env_id.split('/')[1]} {catenary} {speed:g} km/h {actuator}" + "".join(f" {k}={v}" for k, v in extra.items())
     label += " robustness" if variants or randomized_seeds else ""
-    keep = variants is None and env_id == "pantogym/Pantograph-v0" and (catenary, float(speed)) == trace_case
+    keep = variants is None and env_id == "pantogym/Pantograph-v1" and (catenary, float(speed)) == trace_case
     case_rows, record = compare_case(env_id, kwargs, controllers, seeds, TRAINING_SEEDS, variants=variants, keep_traces=keep,
                                      policies=policies, randomized_seeds=randomized_seeds)  # fmt: skip
     if variants or randomized_seeds:  # the nominal rows of this case are in the table already
@@ -446,6 +451,27 @@ def _run_job(job: tuple) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
     return label, case_rows, record
 
 
+def check_evaluation_seeds(seeds: Sequence[int]) -> tuple[int, ...]:
+    """A user's evaluation seeds as a tuple of ints: at least one, each a non-negative integer,
+    no repeats, none of the ``TRAINING_SEEDS`` (the designs are tuned on those)."""
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("seeds: give at least one evaluation seed")
+    for seed in seeds:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seeds: each seed must be a non-negative integer, got {seed!r}")
+    repeated = sorted({int(s) for s in seeds if seeds.count(s) > 1})
+    if repeated:
+        raise ValueError(f"seeds: {repeated} given more than once (a repeated seed repeats the same episode)")
+    tuning = sorted(int(s) for s in seeds if int(s) in TRAINING_SEEDS)
+    if tuning:
+        raise ValueError(
+            f"seeds: {tuning} are training seeds ({TRAINING_SEEDS[0]}-{TRAINING_SEEDS[-1]}), on which the controllers are tuned; "
+            "evaluate on other seeds"
+        )
+    return tuple(int(s) for s in seeds)
+
+
 def run_comparison(
     *,
     controllers: Sequence[str] = CONTROLLERS,
@@ -453,6 +479,7 @@ def run_comparison(
     catenaries: Sequence[str] = ("en50318-2002", "benchmark-2015"),
     actuators: Sequence[str] = ("frame-20ms",),
     n_seeds: int = 3,
+    seeds: Sequence[int] | None = None,
     dual: bool = True,
     robustness: bool = True,
     randomized_episodes: int = 20,
@@ -465,9 +492,11 @@ def run_comparison(
     controller, case and pantograph (the robustness block on the default case, the dual case at
     320 km/h on benchmark-2015 with both pantographs controlled and with the trailing one only, and
     with ``robustness`` the default case's designs on ``randomized_episodes`` plants of
-    PantographRandomized-v0 drawn by evaluation seeds). ``workers`` > 1 runs the cases in that many
-    processes (the results do not depend on it). ``policies``: directories of trained policies
-    (agents/train.py), each evaluated on the case it was trained on."""
+    PantographRandomized-v1 drawn by evaluation seeds). Evaluation seeds: the first ``n_seeds`` of
+    ``EVALUATION_SEEDS`` (and the first ``randomized_episodes`` for the drawn plants), or the
+    user's ``seeds`` for every block (each row records its seeds). ``workers`` > 1 runs the cases
+    in that many processes (the results do not depend on it). ``policies``: directories of trained
+    policies (agents/train.py), each evaluated on the case it was trained on."""
     unknown = sorted(set(controllers) - set(CONTROLLERS))
     if unknown:
         raise ValueError(f"unknown controllers {unknown}; choose from {list(CONTROLLERS)}")
@@ -476,18 +505,21 @@ def run_comparison(
             raise ValueError(f"catenary {catenary!r} has no evaluation pantograph; choose from {sorted(PANTOGRAPH_OF)}")
     for actuator in actuators:
         load_actuator(actuator)  # a bad name fails now, not in a worker
-    for name, count in (("n_seeds", n_seeds), ("randomized_episodes", randomized_episodes)):
-        if not 1 <= count <= len(EVALUATION_SEEDS):
-            raise ValueError(f"{name} must be between 1 and {len(EVALUATION_SEEDS)} (the evaluation seeds), got {count}")
-    seeds = tuple(EVALUATION_SEEDS[:n_seeds])
+    if seeds is None:
+        for name, count in (("n_seeds", n_seeds), ("randomized_episodes", randomized_episodes)):
+            if not 1 <= count <= len(EVALUATION_SEEDS):
+                raise ValueError(f"{name} must be between 1 and {len(EVALUATION_SEEDS)} (the evaluation seeds), got {count}")
+        seeds = tuple(EVALUATION_SEEDS[:n_seeds])
+        randomized_seeds = tuple(EVALUATION_SEEDS[:randomized_episodes])
+    else:
+        seeds = randomized_seeds = check_evaluation_seeds(seeds)
     controllers = tuple(controllers)
-    jobs = [("pantogym/Pantograph-v0", c, v, a, None, {}, ()) for a in actuators for c in catenaries for v in speeds_kmh]
+    jobs = [("pantogym/Pantograph-v1", c, v, a, None, {}, ()) for a in actuators for c in catenaries for v in speeds_kmh]
     if dual:
         for controlled in ("all", "trailing"):
-            jobs.append(("pantogym/DualPantograph-v0", "benchmark-2015", 320.0, actuators[0], None, {"controlled": controlled}, ()))
+            jobs.append(("pantogym/DualPantograph-v1", "benchmark-2015", 320.0, actuators[0], None, {"controlled": controlled}, ()))
     if robustness:
-        randomized_seeds = tuple(EVALUATION_SEEDS[:randomized_episodes])
-        jobs.append(("pantogym/Pantograph-v0", "benchmark-2015", 320.0, actuators[0], ROBUSTNESS_VARIANTS, {}, randomized_seeds))
+        jobs.append(("pantogym/Pantograph-v1", "benchmark-2015", 320.0, actuators[0], ROBUSTNESS_VARIANTS, {}, randomized_seeds))
     jobs = [(*job[:6], controllers, seeds, trace_case, tuple(str(p) for p in policies), job[6]) for job in jobs]
     if workers > 1:
         import multiprocessing

@@ -1,8 +1,9 @@
 """Configs: frozen dataclasses loaded from TOML and validated.
 
-A catenary or pantograph config is named (``"en50318-2002"``, looked up under ``configs/catenary/``
-or ``configs/pantograph/`` of the source tree, or under ``$PANTOGYM_CONFIG_DIR``) or given as a path
-to a TOML file. Every field has its unit in its name; every rule a value breaks is reported as a
+A catenary, pantograph or actuator config is named (``"en50318-2002"``, looked up first under
+``$PANTOGYM_CONFIG_DIR/<kind>/`` if that is set, then among the configs installed with the package,
+``pantogym/configs/<kind>/``, which the source tree's top-level ``configs/`` links to) or given as a
+path to a TOML file. Every field has its unit in its name; every rule a value breaks is reported as a
 :class:`ConfigError` naming the file, the field and the rule. Unknown keys are errors, not ignored.
 
 This is the one config loader of the package: the simulator, the CLI, the tests and the
@@ -16,6 +17,7 @@ import hashlib
 import json
 import math
 import os
+import tomllib
 import types
 import typing
 from collections.abc import Callable
@@ -23,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import tomllib
+from .package_data import package_path
 
 __all__ = [
     "ConfigError",
@@ -34,7 +36,9 @@ __all__ = [
     "load_pantograph",
     "ActuatorConfig",
     "load_actuator",
-    "config_dir",
+    "CONFIG_KINDS",
+    "config_dirs",
+    "shipped_config_dir",
     "config_hash",
     "available_configs",
 ]
@@ -89,6 +93,13 @@ def _f(rule: Rule | None = None, default: Any = dataclasses.MISSING, doc: str = 
 # ----------------------------------------------------------------------------------------------
 # Catenary
 # ----------------------------------------------------------------------------------------------
+
+
+# Limits of a section's size. Length: 50 times a long tension section (2 km), and short enough that
+# positions along it keep the mesh's precision (the FE stations are merged to 1e-9 m). Elements: a
+# model of that size already takes minutes to build; beyond it, memory runs out before any error.
+MAX_SECTION_LENGTH_M = 1.0e5
+MAX_ELEMENTS_PER_WIRE = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -244,8 +255,21 @@ class CatenaryConfig:
     def _validate(self) -> None:
         where = self.source
         count = self.spans.count
+        # Size first: the checks below walk every span, and the model allocates every element.
+        if count > MAX_ELEMENTS_PER_WIRE:
+            raise ConfigError(f"{where}: spans.count: must be <= {MAX_ELEMENTS_PER_WIRE} (each span is at least one element), got {count}")
         if isinstance(self.spans.length_m, tuple) and len(self.spans.length_m) != count:
             raise ConfigError(f"{where}: spans.length_m: must have one value per span (count = {count}), got {len(self.spans.length_m)}")
+        section = sum(self.span_lengths_m)
+        if section > MAX_SECTION_LENGTH_M:
+            raise ConfigError(f"{where}: spans.length_m: the section ({section:g} m) must be at most {MAX_SECTION_LENGTH_M:g} m long")
+        element = self.mesh.element_length_m
+        elements = section / element if element > 0 else math.inf
+        if elements > MAX_ELEMENTS_PER_WIRE:
+            raise ConfigError(
+                f"{where}: mesh.element_length_m: the {section:g} m section would need {elements:.3g} elements of {element} m per wire, "
+                f"more than {MAX_ELEMENTS_PER_WIRE}"
+            )
         positions = self.droppers.positions_m
         per_span = bool(positions) and isinstance(positions[0], tuple)
         if per_span and len(positions) != count:
@@ -334,6 +358,14 @@ class PantographConfig:
             raise ConfigError(f"{where}: masses.name: names must be unique, got {names}")
         if self.masses[0].stiffness_n_per_m <= 0:
             raise ConfigError(f"{where}: masses[0].stiffness_n_per_m: the lowest mass needs a spring to the roof > 0")
+        # The head rests on the wire; a mass with a zero spring both below it (to the roof) and above
+        # it (to the head) hangs on nothing and its static state is singular.
+        zero = [i for i, m in enumerate(self.masses) if m.stiffness_n_per_m == 0]
+        if len(zero) > 1:
+            raise ConfigError(
+                f"{where}: masses[{zero[1]}].stiffness_n_per_m: masses[{zero[0]}] and masses[{zero[1]}] both have no spring, so the "
+                f"masses between them hang free; at most one spring above the roof's may be 0"
+            )
         for key, target in (("uplift.applied_to", self.uplift.applied_to), ("actuator_applied_to", self.actuator_applied_to)):
             if target not in names:
                 raise ConfigError(f"{where}: {key}: must name one of the masses {names}, got {target!r}")
@@ -372,17 +404,27 @@ class ActuatorConfig:
 # ----------------------------------------------------------------------------------------------
 
 
-def config_dir() -> Path:
-    """Folder holding the named configs: ``$PANTOGYM_CONFIG_DIR`` or ``configs/`` of the source tree."""
-    env = os.environ.get("PANTOGYM_CONFIG_DIR")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parent.parent / "configs"
+CONFIG_KINDS = ("catenary", "pantograph", "actuator")
+
+
+def shipped_config_dir() -> Path:
+    """Folder of the named configs installed with pantogym (``configs/`` of the source tree links to it)."""
+    return package_path("configs")
+
+
+def config_dirs() -> list[Path]:
+    """Folders searched for a named config, in order: ``$PANTOGYM_CONFIG_DIR`` (if set), then the shipped configs.
+
+    A user's config of the same name as a shipped one is found first."""
+    user = os.environ.get("PANTOGYM_CONFIG_DIR")
+    return ([Path(user)] if user else []) + [shipped_config_dir()]
 
 
 def available_configs(kind: str) -> list[str]:
-    """Names of the shipped configs of ``kind`` ("catenary" or "pantograph")."""
-    return sorted(p.stem for p in (config_dir() / kind).glob("*.toml"))
+    """Names of the configs of ``kind`` ("catenary", "pantograph" or "actuator") in every searched folder."""
+    if kind not in CONFIG_KINDS:
+        raise ValueError(f"kind must be one of {CONFIG_KINDS}, got {kind!r}")
+    return sorted({p.stem for folder in config_dirs() for p in (folder / kind).glob("*.toml")})
 
 
 def _resolve(name_or_path: str | os.PathLike[str], kind: str) -> Path:
@@ -391,12 +433,18 @@ def _resolve(name_or_path: str | os.PathLike[str], kind: str) -> Path:
         if not path.is_file():
             raise ConfigError(f"{path}: no such {kind} config file")
         return path
-    named = config_dir() / kind / f"{name_or_path}.toml"
-    if not named.is_file():
-        raise ConfigError(
-            f"unknown {kind} config {str(name_or_path)!r}: not a file, and not one of {available_configs(kind)} in {config_dir() / kind}"
-        )
-    return named
+    for folder in config_dirs():
+        named = folder / kind / f"{name_or_path}.toml"
+        if named.is_file():
+            return named
+    searched = ", ".join(str(folder / kind) for folder in config_dirs())
+    raise ConfigError(f"unknown {kind} config {str(name_or_path)!r}: not a file, and not one of {available_configs(kind)} in {searched}")
+
+
+# Every number of a config lies far inside this range in its own unit (N, kg, m, s ...). Values
+# outside it are unit or typing errors, and they overflow, underflow or swamp double precision in
+# the static solve (a dropper 1e20 N/m stiff makes the stiffness matrix numerically indefinite).
+FLOAT_MAGNITUDE = (1.0e-12, 1.0e12)
 
 
 def _type_name(tp: Any) -> str:
@@ -433,6 +481,11 @@ def _convert(value: Any, tp: Any, where: str, key: str) -> Any:
             raise ConfigError(f"{where}: {key}: expected a number, got {value!r}")
         if not math.isfinite(value):
             raise ConfigError(f"{where}: {key}: must be finite, got {value!r}")
+        if value != 0 and not FLOAT_MAGNITUDE[0] <= abs(value) <= FLOAT_MAGNITUDE[1]:
+            raise ConfigError(
+                f"{where}: {key}: must be 0 or between {FLOAT_MAGNITUDE[0]:g} and {FLOAT_MAGNITUDE[1]:g} in magnitude (in the unit its "
+                f"name gives), got {value!r}"
+            )
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):

@@ -190,7 +190,7 @@ def bench_model(
     )
 
 
-def bench_env(env_id: str = "pantogym/Pantograph-v0", *, episodes: int = 3, **kwargs) -> dict:
+def bench_env(env_id: str = "pantogym/Pantograph-v1", *, episodes: int = 3, **kwargs) -> dict:
     """Env steps per second over whole episodes with uniform random actions (drawn beforehand).
 
     One warm-up episode first (numba load or compile). Returns min/median/max over ``episodes``.
@@ -227,7 +227,7 @@ def bench_env(env_id: str = "pantogym/Pantograph-v0", *, episodes: int = 3, **kw
 
 
 def bench_vector_env(
-    env_id: str = "pantogym/Pantograph-v0", num_envs: int = 8, *, episodes: int = 3, threads: bool = True, **kwargs
+    env_id: str = "pantogym/Pantograph-v1", num_envs: int = 8, *, episodes: int = 3, threads: bool = True, **kwargs
 ) -> dict:
     """Aggregated env steps per second of the native vector env over whole episodes of every copy
     (random actions drawn beforehand); one warm-up episode first. Min/median/max over ``episodes``."""

@@ -38,7 +38,7 @@ def test_short_training_run_learns_and_the_policy_loads(tmp_path):
     assert float(trained["sigma"]) < 0.9 * float(untrained["sigma"])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["training_wall_s"] > 0
-    env = gym.make("pantogym/Pantograph-v0")
+    env = gym.make("pantogym/Pantograph-v1")
     policy = SB3Policy.load(PlantInfo.of(env), out)
     obs, _ = env.reset(seed=1000)
     for _ in range(20):
@@ -46,9 +46,9 @@ def test_short_training_run_learns_and_the_policy_loads(tmp_path):
         assert env.action_space.contains(action)
         obs, *_ = env.step(action)
     # the policy joins the comparison of its own case only
-    rows, _ = compare_case("pantogym/Pantograph-v0", {}, ["passive"], [1000], [0], policies=[str(out)])
+    rows, _ = compare_case("pantogym/Pantograph-v1", {}, ["passive"], [1000], [0], policies=[str(out)])
     assert [r["controller"] for r in rows] == ["passive", "rl:ppo"]
-    rows, _ = compare_case("pantogym/Pantograph-v0", {"speed_kmh": 300.0}, ["passive"], [1000], [0], policies=[str(out)])
+    rows, _ = compare_case("pantogym/Pantograph-v1", {"speed_kmh": 300.0}, ["passive"], [1000], [0], policies=[str(out)])
     assert [r["controller"] for r in rows] == ["passive"]
     assert np.isfinite(rows[0]["sigma"])
 
@@ -72,7 +72,7 @@ def test_every_shipped_policy_loads_by_name_and_acts_in_its_env():
 
 
 def test_an_unknown_policy_name_says_what_is_shipped():
-    env = gym.make("pantogym/Pantograph-v0")
+    env = gym.make("pantogym/Pantograph-v1")
     with pytest.raises(FileNotFoundError, match="shipped: .*ppo-default"):
         SB3Policy.load(env, "no-such-policy")
 
@@ -91,7 +91,7 @@ def test_off_policy_training_runs_end_to_end(tmp_path, algo):
     for name in ("model.zip", "best_model.zip", "vecnormalize.pkl", "learning_curve.csv", "learning_curve.png", "summary.json"):
         assert (out / name).is_file(), name
     assert sorted(p.name for p in (out / "checkpoints").glob("model_*_steps.zip")) == ["model_300_steps.zip", "model_600_steps.zip"]
-    env = gym.make("pantogym/Pantograph-v0")
+    env = gym.make("pantogym/Pantograph-v1")
     policy = SB3Policy.load(env, out)
     obs, _ = env.reset(seed=1000)
     assert env.action_space.contains(policy(obs))
@@ -102,7 +102,7 @@ def test_a_residual_policy_saves_its_base_and_acts_on_top_of_it(tmp_path):
 
     out = _train(tmp_path, "--residual-on", "feedforward", "--n-envs", "2", "--total-timesteps", "512", "--eval-every", "512")
     assert (out / "base.json").is_file()
-    env = gym.make("pantogym/Pantograph-v0")
+    env = gym.make("pantogym/Pantograph-v1")
     policy = SB3Policy.load(env, out)
     assert isinstance(policy._base_controller, SpanFeedforward)
     obs, _ = env.reset(seed=1000)

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
+import pantogym
 from pantogym.cli import main
-from pantogym.config import config_dir, load_catenary
+from pantogym.config import CONFIG_KINDS, available_configs, load_actuator, load_catenary, shipped_config_dir
 from pantogym.metrics import STATISTIC_KEYS
 
 REFERENCE = "en50318-2002"
@@ -95,7 +96,7 @@ def test_bad_config_path_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 
 def test_invalid_config_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    text = (config_dir() / "catenary" / f"{REFERENCE}.toml").read_text()
+    text = (shipped_config_dir() / "catenary" / f"{REFERENCE}.toml").read_text()
     bad = tmp_path / "negative-tension.toml"
     bad.write_text(text.replace("tension_n = 20000.0", "tension_n = -20000.0", 1))
     code = main(["static", "--catenary", str(bad), "--json"])
@@ -118,3 +119,96 @@ def test_supercritical_speed_exits_2(capsys: pytest.CaptureFixture[str]) -> None
     captured = capsys.readouterr()
     assert code == 2
     assert "wave speed" in captured.err
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out == f"pantogym {pantogym.__version__}\n"
+    assert pantogym.__version__ == "0.2.0.dev0"
+
+
+def _configs_json(capsys: pytest.CaptureFixture[str], *args: str) -> dict:
+    code = main(["configs", "--json", *args])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    return json.loads(captured.out)
+
+
+def test_configs_lists_every_shipped_config(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.delenv("PANTOGYM_CONFIG_DIR", raising=False)
+    data = _configs_json(capsys)
+    assert data["search_path"] == [{"dir": str(shipped_config_dir()), "source": "shipped", "exists": True}]
+    assert set(data["configs"]) == set(CONFIG_KINDS)
+    for kind, entries in data["configs"].items():
+        assert [e["name"] for e in entries] == available_configs(kind) != []
+        for e in entries:
+            assert e["source"] == "shipped" and e["shadows"] == [] and "error" not in e
+            assert Path(e["path"]) == shipped_config_dir() / kind / f"{e['name']}.toml"
+            assert e["description"] and "\n" not in e["description"]  # every shipped config says what it is, on one line
+    assert {e["name"]: e["description"] for e in data["configs"]["catenary"]}[REFERENCE] == load_catenary(REFERENCE).description
+    assert _configs_json(capsys, "--kind", "actuator")["configs"].keys() == {"actuator"}
+
+    assert main(["configs"]) == 0
+    out = capsys.readouterr().out
+    for kind in CONFIG_KINDS:
+        assert f"{kind} configs" in out
+        for name in available_configs(kind):
+            assert name in out
+    assert "shipped" in out and str(shipped_config_dir()) in out
+    assert "frame actuator, first-order lag 20 ms" in out  # frame-20ms's description
+
+
+def test_configs_user_dir_tagged_and_shadowing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    user = tmp_path / "my-configs"
+    (user / "catenary").mkdir(parents=True)
+    (user / "actuator").mkdir()
+    reference = (shipped_config_dir() / "catenary" / f"{REFERENCE}.toml").read_text()
+    assert reference.count('description = "') == 1
+    own = reference.replace('description = "', 'description = "my tighter line: ', 1)
+    own = own.replace("tension_n = 20000.0", "tension_n = 22000.0", 1)
+    (user / "catenary" / "my-line.toml").write_text(own)
+    (user / "catenary" / f"{REFERENCE}.toml").write_text(own)  # same name as a shipped config: found first
+    (user / "actuator" / "broken.toml").write_text('name = "broken"\ntime_constant_s = -1.0\n')
+    monkeypatch.setenv("PANTOGYM_CONFIG_DIR", str(user))
+
+    data = _configs_json(capsys)
+    assert data["search_path"] == [
+        {"dir": str(user), "source": "user", "exists": True},
+        {"dir": str(shipped_config_dir()), "source": "shipped", "exists": True},
+    ]
+    catenaries = {e["name"]: e for e in data["configs"]["catenary"]}
+    assert set(catenaries) == {"my-line", *available_configs("catenary")}
+    mine = catenaries["my-line"]
+    assert mine["source"] == "user" and mine["path"] == str(user / "catenary" / "my-line.toml") and mine["shadows"] == []
+    assert mine["description"].startswith("my tighter line: ")
+    shadowing = catenaries[REFERENCE]
+    assert shadowing["source"] == "user" and shadowing["path"] == str(user / "catenary" / f"{REFERENCE}.toml")
+    assert shadowing["shadows"] == [{"source": "shipped", "path": str(shipped_config_dir() / "catenary" / f"{REFERENCE}.toml")}]
+    assert catenaries["benchmark-2015"]["source"] == "shipped"
+    # the listing says what loading by name does: the user's file, not the shipped one
+    loaded = load_catenary(REFERENCE)
+    assert loaded.source == shadowing["path"] and loaded.contact_wire.tension_n == 22000.0
+    assert loaded.description == shadowing["description"]
+    # a broken user config is listed with the loader's error, and the rest still are
+    broken = {e["name"]: e for e in data["configs"]["actuator"]}["broken"]
+    assert broken["source"] == "user" and "time_constant_s" in broken["error"]
+    assert load_actuator("frame-20ms").source == str(shipped_config_dir() / "actuator" / "frame-20ms.toml")
+
+    assert main(["configs", "--kind", "catenary"]) == 0
+    out = capsys.readouterr().out
+    assert out.index(str(user)) < out.index(str(shipped_config_dir()))  # the search order, user folder first
+    assert "$PANTOGYM_CONFIG_DIR" in out
+    line = next(x for x in out.splitlines() if x.startswith(REFERENCE + " "))
+    assert "user (shadows shipped)" in line and str(user / "catenary" / f"{REFERENCE}.toml") in line
+    assert "INVALID" not in out and "actuator configs" not in out
+
+
+def test_configs_missing_user_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setenv("PANTOGYM_CONFIG_DIR", str(tmp_path / "nowhere"))
+    data = _configs_json(capsys)
+    assert data["search_path"][0] == {"dir": str(tmp_path / "nowhere"), "source": "user", "exists": False}
+    assert all(e["source"] == "shipped" for entries in data["configs"].values() for e in entries)
+    assert main(["configs"]) == 0
+    assert "no such folder" in capsys.readouterr().out

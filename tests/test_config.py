@@ -15,11 +15,11 @@ from pantogym.config import (
     ConfigError,
     PantographConfig,
     available_configs,
-    config_dir,
     config_hash,
     load_actuator,
     load_catenary,
     load_pantograph,
+    shipped_config_dir,
 )
 from pantogym.simulator import Simulator
 
@@ -33,7 +33,7 @@ def _private_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest
 
 
 def _shipped_text(kind: str, name: str = REFERENCE) -> str:
-    return (config_dir() / kind / f"{name}.toml").read_text()
+    return (shipped_config_dir() / kind / f"{name}.toml").read_text()
 
 
 def _edited(tmp_path: Path, kind: str, old: str, new: str, name: str = REFERENCE) -> Path:
@@ -78,7 +78,7 @@ def test_shipped_configs_are_listed() -> None:
 @pytest.mark.parametrize("name", available_configs("catenary"))
 def test_every_shipped_catenary_loads_by_name_and_path(name: str) -> None:
     by_name = load_catenary(name)
-    path = config_dir() / "catenary" / f"{name}.toml"
+    path = shipped_config_dir() / "catenary" / f"{name}.toml"
     by_path = load_catenary(path)
     by_str_path = load_catenary(str(path))
     for config in (by_name, by_path, by_str_path):
@@ -100,7 +100,7 @@ def test_every_shipped_catenary_loads_by_name_and_path(name: str) -> None:
 @pytest.mark.parametrize("name", available_configs("pantograph"))
 def test_every_shipped_pantograph_loads_by_name_and_path(name: str) -> None:
     by_name = load_pantograph(name)
-    path = config_dir() / "pantograph" / f"{name}.toml"
+    path = shipped_config_dir() / "pantograph" / f"{name}.toml"
     by_path = load_pantograph(path)
     for config in (by_name, by_path):
         assert isinstance(config, PantographConfig)

@@ -66,7 +66,7 @@ def test_discrete_filter_matches_python_control_simulation():
 
 
 def test_lqr_and_lqg_close_stable_loops_on_the_design_model(model):
-    env = gym.make("pantogym/Pantograph-v0")
+    env = gym.make("pantogym/Pantograph-v1")
     plant = PlantInfo.of(env)
     a, b = np.asarray(model.discrete.A), np.asarray(model.discrete.B)[:, :1]
     assert np.all(np.abs(np.linalg.eigvals(a - b @ lqr_gain(model, plant))) < 1.0)
@@ -78,7 +78,7 @@ def test_lqr_and_lqg_close_stable_loops_on_the_design_model(model):
 
 
 def test_pid_integral_stops_at_the_force_limit():
-    env = gym.make("pantogym/Pantograph-v0")
+    env = gym.make("pantogym/Pantograph-v1")
     plant = PlantInfo.of(env)
     pid = PIDController(plant, PIDGains(kp=0.0, ki_per_s=50.0, kd_s=0.0))
     obs = np.zeros(9, dtype=np.float32)  # measured force 0: a large positive error
@@ -118,7 +118,7 @@ def test_every_controller_runs_an_episode_in_every_env(env_id, model):
 
 def test_comparison_json_has_every_row():
     cmd = [sys.executable, "-m", "pantogym.cli", "compare", "--controllers", "passive", "lqr", "lqg", "--speeds", "300",
-           "--catenaries", "en50318-2002", "--seeds", "1", "--no-robustness", "--policies", "--json"]  # fmt: skip
+           "--catenaries", "en50318-2002", "--seeds", "4242", "--no-robustness", "--policies", "--json"]  # fmt: skip
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
     assert done.returncode == 0, done.stderr
     rows = json.loads(done.stdout)
@@ -132,10 +132,24 @@ def test_comparison_json_has_every_row():
         assert required <= set(row), required - set(row)
         assert set(row["band_share"]) == {"0-2 Hz", "2-5 Hz", "5-10 Hz", "10-20 Hz"}
         assert 0.9 < sum(row["band_share"].values()) <= 1.0 + 1e-9
-        assert row["seeds"] == [1000]
+        assert row["seeds"] == [4242]  # the user's seed, not the first evaluation seed
     passive = [r for r in rows if r["controller"] == "passive"]
     assert all(r["sigma_change_pct"] == 0.0 for r in passive)
     assert all(0 < r["bound_sigma"] < r["sigma"] for r in passive)
+
+
+@pytest.mark.parametrize(
+    "seeds, rule",
+    [([], "at least one"), ([1000, 1000], "more than once"), ([1000, 5], "training seeds"), ([-1], "non-negative"), ([1.5], "integer")],
+)
+def test_user_evaluation_seeds_are_checked(seeds, rule):
+    from pantogym.comparison import check_evaluation_seeds, run_comparison
+
+    with pytest.raises(ValueError, match=rule):
+        check_evaluation_seeds(seeds)
+    with pytest.raises(ValueError, match=rule):
+        run_comparison(seeds=seeds, speeds_kmh=[300.0])
+    assert check_evaluation_seeds(np.array([2000, 1000])) == (2000, 1000)  # the user's order is kept
 
 
 def test_randomized_block_runs_the_nominal_designs_on_plants_drawn_by_the_seeds():
@@ -143,14 +157,14 @@ def test_randomized_block_runs_the_nominal_designs_on_plants_drawn_by_the_seeds(
     from pantogym.envs import RANDOMIZATION_RANGES
 
     seeds = [1000, 1001]
-    rows, _ = compare_case("pantogym/Pantograph-v0", {}, ["passive"], [1000], [0], randomized_seeds=seeds)
+    rows, _ = compare_case("pantogym/Pantograph-v1", {}, ["passive"], [1000], [0], randomized_seeds=seeds)
     randomized = [r for r in rows if r["plant"] == RANDOMIZED_PLANT]
     assert len(randomized) == 1 and randomized[0]["seeds"] == seeds
     row = randomized[0]
     low, high = RANDOMIZATION_RANGES["speed_kmh"]
     assert all(low <= plant["speed_kmh"] <= high for plant in row["episode_plant"])
     # a separate passive run of the randomised env on the same seeds gives the same episodes
-    env = gym.make("pantogym/PantographRandomized-v0")
+    env = gym.make("pantogym/PantographRandomized-v1")
     for seed, sigma, plant in zip(seeds, row["episode_sigma"], row["episode_plant"]):
         _, info = env.reset(seed=seed)
         assert info["plant"] == plant
@@ -166,7 +180,7 @@ def test_randomized_block_runs_the_nominal_designs_on_plants_drawn_by_the_seeds(
 def test_a_controller_factory_is_built_for_the_plant_drawn_at_the_reset():
     from pantogym.comparison import run_episode
 
-    env = gym.make("pantogym/PantographRandomized-v0")
+    env = gym.make("pantogym/PantographRandomized-v1")
     built = []
 
     def factory(plant):
@@ -193,7 +207,7 @@ def test_base_design_round_trips_through_its_file(tmp_path):
     base.save(tmp_path)
     loaded = BaseDesign.load(tmp_path)
     assert loaded == base
-    controller = loaded.build(PlantInfo.of(gym.make("pantogym/Pantograph-v0")))
+    controller = loaded.build(PlantInfo.of(gym.make("pantogym/Pantograph-v1")))
     assert isinstance(controller, SpanFeedforward) and isinstance(controller.feedback, PIDController)
     np.testing.assert_array_equal(controller.coefficients, [[10.0 + 5.0j, 3.0 - 2.0j]])
     with pytest.raises(ValueError, match="needs feedforward_coefficients"):
@@ -207,13 +221,13 @@ def test_a_zero_residual_runs_exactly_the_base_controller():
     from pantogym.controllers.residual import ResidualActionWrapper
 
     base = _hand_base()
-    direct = run_episode(gym.make("pantogym/Pantograph-v0"), base.build, 1000)
-    wrapped = ResidualActionWrapper(gym.make("pantogym/Pantograph-v0"), base)
+    direct = run_episode(gym.make("pantogym/Pantograph-v1"), base.build, 1000)
+    wrapped = ResidualActionWrapper(gym.make("pantogym/Pantograph-v1"), base)
     obs, _ = wrapped.reset(seed=1000)
     done = False
     while not done:
         obs, _, terminated, truncated, info = wrapped.step(np.zeros(1, dtype=np.float32))
         done = terminated or truncated
     assert info["statistics"][0] == direct.statistics[0]
-    passive = run_episode(gym.make("pantogym/Pantograph-v0"), PassiveController, 1000)
+    passive = run_episode(gym.make("pantogym/Pantograph-v1"), PassiveController, 1000)
     assert direct.statistics[0]["sigma"] != passive.statistics[0]["sigma"]  # the base acts

@@ -44,10 +44,10 @@ def test_gymnasium_env_checker_passes(env_id):
 def test_registration_is_safe_twice_and_reachable_without_importing_pantogym():
     register_envs()
     register_envs()
-    assert "pantogym/Pantograph-v0" in gym.registry
+    assert "pantogym/Pantograph-v1" in gym.registry
     code = (
         "import sys, gymnasium as gym\n"
-        "env = gym.make('pantogym:pantogym/Pantograph-v0')\n"
+        "env = gym.make('pantogym:pantogym/Pantograph-v1')\n"
         "obs, _ = env.reset(seed=1)\n"
         "assert obs.shape == (9,) and obs.dtype.name == 'float32'\n"
         "print('ok')\n"
@@ -58,7 +58,7 @@ def test_registration_is_safe_twice_and_reachable_without_importing_pantogym():
 
 
 def test_same_seed_and_actions_give_bit_identical_episodes():
-    env = gym.make("pantogym/Pantograph-v0")
+    env = gym.make("pantogym/Pantograph-v1")
     actions = np.random.default_rng(3).uniform(-1, 1, (300, 1)).astype(np.float32)
     obs_a, rew_a = _episode(env, actions, seed=7)
     obs_b, rew_b = _episode(env, actions, seed=7)
@@ -69,7 +69,7 @@ def test_same_seed_and_actions_give_bit_identical_episodes():
 
 
 def test_bad_actions_are_refused_or_clipped():
-    env = gym.make("pantogym/Pantograph-v0").unwrapped
+    env = gym.make("pantogym/Pantograph-v1").unwrapped
     env.reset(seed=0)
     for bad in ([np.nan], [np.inf]):
         with pytest.raises(ValueError, match="finite"):
@@ -77,8 +77,8 @@ def test_bad_actions_are_refused_or_clipped():
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(2, dtype=np.float32))
     # an action beyond the limit acts as the limit
-    big = gym.make("pantogym/Pantograph-v0", sensor_noise_n=0.0).unwrapped
-    one = gym.make("pantogym/Pantograph-v0", sensor_noise_n=0.0).unwrapped
+    big = gym.make("pantogym/Pantograph-v1", sensor_noise_n=0.0).unwrapped
+    one = gym.make("pantogym/Pantograph-v1", sensor_noise_n=0.0).unwrapped
     big.reset(seed=0)
     one.reset(seed=0)
     for _ in range(20):
@@ -103,7 +103,7 @@ def test_bad_actions_are_refused_or_clipped():
 )
 def test_bad_keyword_arguments_give_clear_errors(kwargs, error, match):
     with pytest.raises(error, match=match):
-        gym.make("pantogym/Pantograph-v0", **kwargs)
+        gym.make("pantogym/Pantograph-v1", **kwargs)
 
 
 @pytest.mark.parametrize("env_id", sorted(ENV_IDS))
@@ -121,7 +121,7 @@ def test_pickled_env_continues_identically(env_id):
 
 
 def test_passive_episode_reports_the_statistics_pantogym_simulate_computes():
-    env = gym.make("pantogym/Pantograph-v0", catenary="en50318-2002", pantograph="en50318-2002", speed_kmh=300.0).unwrapped
+    env = gym.make("pantogym/Pantograph-v1", catenary="en50318-2002", pantograph="en50318-2002", speed_kmh=300.0).unwrapped
     env.reset(seed=0)
     zero = np.zeros(1, dtype=np.float32)
     steps, rewards = 0, []
@@ -145,8 +145,8 @@ def test_passive_episode_reports_the_statistics_pantogym_simulate_computes():
 
 
 def test_dual_pantograph_env_controls_both_or_only_the_trailing_one():
-    both = gym.make("pantogym/DualPantograph-v0")
-    trailing = gym.make("pantogym/DualPantograph-v0", controlled="trailing")
+    both = gym.make("pantogym/DualPantograph-v1")
+    trailing = gym.make("pantogym/DualPantograph-v1", controlled="trailing")
     assert both.action_space.shape == (2,)
     assert trailing.action_space.shape == (1,)
     obs, _ = trailing.reset(seed=0)
@@ -165,7 +165,7 @@ def test_import_pantogym_does_not_import_heavy_optional_packages():
 
 
 def test_randomized_env_draws_its_plant_from_the_seed_within_the_documented_ranges():
-    env = gym.make("pantogym/PantographRandomized-v0")
+    env = gym.make("pantogym/PantographRandomized-v1")
     plants = [env.reset(seed=s)[1]["plant"] for s in range(6)]
     assert env.reset(seed=2)[1]["plant"] == plants[2]  # the seed alone fixes the plant
     assert len({p["speed_kmh"] for p in plants}) == 6
@@ -180,7 +180,7 @@ def test_randomized_env_draws_its_plant_from_the_seed_within_the_documented_rang
     np.testing.assert_array_equal(obs_a, obs_b)
     np.testing.assert_array_equal(rew_a, rew_b)
     with pytest.raises(ValueError, match="speed_kmh is drawn"):
-        gym.make("pantogym/PantographRandomized-v0", speed_kmh=300.0)
+        gym.make("pantogym/PantographRandomized-v1", speed_kmh=300.0)
 
 
 def test_height_irregularity_changes_the_contact_force():
@@ -206,9 +206,58 @@ def test_ppo_runs_on_the_env():
     sb3 = pytest.importorskip("stable_baselines3")
     torch = pytest.importorskip("torch")
     torch.set_num_threads(1)
-    env = gym.make("pantogym/Pantograph-v0", catenary="en50318-2002", pantograph="en50318-2002", speed_kmh=300.0)
+    env = gym.make("pantogym/Pantograph-v1", catenary="en50318-2002", pantograph="en50318-2002", speed_kmh=300.0)
     model = sb3.PPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=2, seed=0, device="cpu")
     model.learn(total_timesteps=256)
     assert model.num_timesteps >= 256
     action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(action)
+
+
+def _weak_pantograph_env(**kwargs):
+    """EN 50318 plant on which a pantograph can leave the wire: the static uplift cut from 120 to
+    70 N, so the frame actuator's full -100 N pulls the frame (50 N/m to the roof) towards
+    (70 - 100) / 50 = -0.6 m, past the 0.5 m failure height."""
+    import dataclasses
+
+    from pantogym.config import load_pantograph
+    from pantogym.envs import PantographEnv
+
+    pantograph = load_pantograph("en50318-2002")
+    weak = dataclasses.replace(pantograph, uplift=dataclasses.replace(pantograph.uplift, static_force_n=70.0))
+    return PantographEnv("en50318-2002", weak, 300.0, sensor_noise_n=0.0, **kwargs)
+
+
+def _return_of(env, action, seed=0):
+    env.reset(seed=seed)
+    total, charged = 0.0, 0.0
+    while True:
+        _, reward, terminated, truncated, info = env.step(np.array([action], dtype=np.float32))
+        total += reward
+        charged += info["reward_termination"]
+        assert abs(info["reward_force"] + info["reward_loss"] + info["reward_effort"] + info["reward_termination"] - reward) < 1e-9
+        if terminated or truncated:
+            return total, charged, terminated
+
+
+def test_leaving_the_wire_returns_less_than_staying_on_it_to_the_end():
+    pulled_down, charged, terminated = _return_of(_weak_pantograph_env(), -1.0)
+    assert terminated and charged < 0.0  # the charge comes with the termination
+    passive, passive_charge, passive_terminated = _return_of(_weak_pantograph_env(), 0.0)
+    assert not passive_terminated and passive_charge == 0.0
+    assert pulled_down < passive  # the same plant and seed, run to the end on the wire
+    # the same actions with the failure bound out of reach: the pass runs to its end, the head off
+    # the wire; the charge stands for exactly those steps, so the terminated episode pays no less
+    to_the_end, _, reached = _return_of(_weak_pantograph_env(failure_height_m=100.0), -1.0)
+    assert not reached
+    assert pulled_down <= to_the_end + 1e-9 * abs(to_the_end)
+    # v0's reward (no charge) paid the agent for leaving: what v1 mends
+    uncharged, _, _ = _return_of(_weak_pantograph_env(charge_termination=False), -1.0)
+    assert uncharged > pulled_down and abs(uncharged + charged - pulled_down) < 1e-9 * abs(pulled_down)
+
+
+def test_the_v0_ids_keep_the_uncharged_reward_and_v1_charges():
+    for version, charge in (("v0", False), ("v1", True)):
+        for name in ("Pantograph", "PantographRandomized", "DualPantograph"):
+            env = gym.make(f"pantogym/{name}-{version}").unwrapped
+            assert env._batch.charge_termination is charge, (name, version)

@@ -16,7 +16,7 @@ from pantogym.envs import PantographEnv, PantographVectorEnv
 
 # en50318-2002 at 350 km/h: the cheapest physics of the shipped cases, 1 234 control steps a pass;
 # the tests run through an episode's end and the autoreset after it
-ENV = "pantogym/Pantograph-v0"
+ENV = "pantogym/Pantograph-v1"
 SHORT = {"catenary": "en50318-2002", "pantograph": "en50318-2002", "speed_kmh": 350.0}
 
 
@@ -24,7 +24,7 @@ def _compare_step(vector_result, sync_result, step):
     for name, mine, theirs in zip(("obs", "reward", "terminated", "truncated"), vector_result[:4], sync_result[:4]):
         np.testing.assert_array_equal(mine, theirs, err_msg=f"{name} at step {step}")
     mine, theirs = vector_result[4], sync_result[4]
-    for key in ("reward_force", "reward_loss", "reward_effort", "contact_force_n", "actuator_force_n"):
+    for key in ("reward_force", "reward_loss", "reward_effort", "reward_termination", "contact_force_n", "actuator_force_n"):
         assert (key in mine) == (key in theirs), (key, step)
         if key in theirs:
             np.testing.assert_array_equal(mine[f"_{key}"], theirs[f"_{key}"])
@@ -34,6 +34,28 @@ def _compare_step(vector_result, sync_result, step):
         np.testing.assert_array_equal(mine["_statistics"], theirs["_statistics"])
         for a, b in zip(mine["statistics"][theirs["_statistics"]], theirs["statistics"][theirs["_statistics"]]):
             assert a == b
+
+
+def test_vector_env_charges_a_terminated_episode_as_the_single_env_does():
+    import dataclasses
+
+    from pantogym.config import load_pantograph
+
+    pantograph = load_pantograph("en50318-2002")  # uplift 70 N: the actuator's -100 N pulls the head off the wire
+    weak = dataclasses.replace(pantograph, uplift=dataclasses.replace(pantograph.uplift, static_force_n=70.0))
+    kwargs = {**SHORT, "pantograph": weak}
+    vector = gym.make_vec(ENV, num_envs=2, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.make_vec(ENV, num_envs=2, vectorization_mode="sync", **kwargs)
+    vector.reset(seed=3)
+    sync.reset(seed=3)
+    actions = np.array([[-1.0], [0.0]], dtype=np.float32)  # copy 0 leaves the wire, copy 1 stays on it
+    for step in range(1240):
+        result_v, result_s = vector.step(actions), sync.step(actions)
+        _compare_step(result_v, result_s, step)
+        if result_s[2][0]:
+            assert result_v[4]["reward_termination"][0] < 0.0 and result_v[4]["reward_termination"][1] == 0.0
+            return
+    raise AssertionError("copy 0 did not leave the wire")
 
 
 @pytest.mark.parametrize("autoreset_mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
@@ -70,8 +92,8 @@ def test_vector_env_agrees_step_for_step_with_single_envs(autoreset_mode):
 
 def test_threads_do_not_change_the_results_and_dual_pantograph_vectorises():
     kwargs = dict(num_envs=4, vectorization_mode="vector_entry_point")
-    threaded = gym.make_vec("pantogym/DualPantograph-v0", threads=True, **kwargs)
-    serial = gym.make_vec("pantogym/DualPantograph-v0", threads=False, **kwargs)
+    threaded = gym.make_vec("pantogym/DualPantograph-v1", threads=True, **kwargs)
+    serial = gym.make_vec("pantogym/DualPantograph-v1", threads=False, **kwargs)
     assert threaded.action_space.shape == (4, 2)
     a, _ = threaded.reset(seed=3)
     b, _ = serial.reset(seed=3)
@@ -85,7 +107,7 @@ def test_threads_do_not_change_the_results_and_dual_pantograph_vectorises():
 
 
 def test_vector_env_reset_options_and_errors():
-    vector = gym.make_vec("pantogym/Pantograph-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    vector = gym.make_vec("pantogym/Pantograph-v1", num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(RuntimeError, match="reset"):
         vector.step(np.zeros((2, 1)))
     first, _ = vector.reset(seed=[5, None])
@@ -107,12 +129,12 @@ def test_vector_env_reset_options_and_errors():
     with pytest.raises(ValueError, match="autoreset_mode"):
         PantographVectorEnv(num_envs=2, autoreset_mode="disabled")
     with pytest.raises(ValueError, match="speed_kmh"):
-        gym.make_vec("pantogym/Pantograph-v0", num_envs=2, vectorization_mode="vector_entry_point", speed_kmh=-1.0)
+        gym.make_vec("pantogym/Pantograph-v1", num_envs=2, vectorization_mode="vector_entry_point", speed_kmh=-1.0)
 
 
 def test_preview_observation_holds_the_static_height_and_elasticity_ahead():
     preview = (0.0, 7.5, 20.0)
-    env = gym.make("pantogym/Pantograph-v0", preview_m=preview, sensor_noise_n=0.0).unwrapped
+    env = gym.make("pantogym/Pantograph-v1", preview_m=preview, sensor_noise_n=0.0).unwrapped
     obs, _ = env.reset(seed=0)
     assert obs.shape == (9 + 2 * len(preview),)
     for _ in range(400):  # 2 s in: 178 m along the track
@@ -124,11 +146,11 @@ def test_preview_observation_holds_the_static_height_and_elasticity_ahead():
     # elasticity: an independent static solve at the exact points (the observation reads a 0.5 m table)
     np.testing.assert_allclose(obs[10::2], sim.catenary.static_elasticity_mm_per_n(x), rtol=0.02)
     with pytest.raises(ValueError, match=r"preview_m\[1\]"):
-        gym.make("pantogym/Pantograph-v0", preview_m=(1.0, -2.0))
+        gym.make("pantogym/Pantograph-v1", preview_m=(1.0, -2.0))
 
 
 def test_full_state_observation_is_the_simulator_state():
-    env = gym.make("pantogym/Pantograph-v0", model="exact", observation="full", sensor_noise_n=0.0).unwrapped
+    env = gym.make("pantogym/Pantograph-v1", model="exact", observation="full", sensor_noise_n=0.0).unwrapped
     obs, _ = env.reset(seed=0)
     for _ in range(30):
         obs, *_ = env.step(np.array([0.5], dtype=np.float32))
@@ -143,20 +165,20 @@ def test_full_state_observation_is_the_simulator_state():
     assert catenary.shape == (2 * len(u),)
     np.testing.assert_allclose(catenary[: len(u)] * 0.1, u, rtol=1e-5, atol=1e-9)
     np.testing.assert_allclose(catenary[len(u) :], v, rtol=1e-5, atol=1e-7)
-    pantograph_only = gym.make("pantogym/Pantograph-v0", model="exact", observation="pantograph", sensor_noise_n=0.0).unwrapped
+    pantograph_only = gym.make("pantogym/Pantograph-v1", model="exact", observation="pantograph", sensor_noise_n=0.0).unwrapped
     obs_p, _ = pantograph_only.reset(seed=0)
     for _ in range(30):
         obs_p, *_ = pantograph_only.step(np.array([0.5], dtype=np.float32))
     np.testing.assert_array_equal(obs_p, obs[: 9 + 2 * n_m])  # the masses without the catenary
     with pytest.raises(ValueError, match="observation"):
-        gym.make("pantogym/Pantograph-v0", observation="everything")
+        gym.make("pantogym/Pantograph-v1", observation="everything")
     with pytest.raises(ValueError, match="state size changes"):
-        gym.make("pantogym/PantographRandomized-v0", observation="full")
+        gym.make("pantogym/PantographRandomized-v1", observation="full")
 
 
 def test_rgb_array_render_draws_the_wire_and_the_force():
     pytest.importorskip("matplotlib")
-    env = gym.make("pantogym/DualPantograph-v0", render_mode="rgb_array")
+    env = gym.make("pantogym/DualPantograph-v1", render_mode="rgb_array")
     env.reset(seed=0)
     for _ in range(50):
         env.step(env.action_space.sample())
@@ -165,7 +187,7 @@ def test_rgb_array_render_draws_the_wire_and_the_force():
     assert frame.std() > 10  # not a blank canvas
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(gym.make("pantogym/Pantograph-v0", render_mode="rgb_array").unwrapped)  # renders and checks the frame
+        check_env(gym.make("pantogym/Pantograph-v1", render_mode="rgb_array").unwrapped)  # renders and checks the frame
     assert not [str(w.message) for w in caught if "infinity" not in str(w.message)]  # unbounded Box: see test_envs
     with pytest.raises(ValueError, match="render_mode"):
         PantographEnv(render_mode="ansi")
@@ -178,7 +200,7 @@ def test_sb3_adapter_reports_episode_ends_and_ppo_trains_through_it():
 
     from pantogym.envs.sb3 import SB3VecEnv, make_sb3_vec_env
 
-    env = make_sb3_vec_env("pantogym/Pantograph-v0", n_envs=2, seed=0, **SHORT)
+    env = make_sb3_vec_env("pantogym/Pantograph-v1", n_envs=2, seed=0, **SHORT)
     reference = gym.make_vec(ENV, num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode="same_step", **SHORT)
     obs = env.reset()
     np.testing.assert_array_equal(obs, reference.reset(seed=0)[0])
@@ -196,10 +218,10 @@ def test_sb3_adapter_reports_episode_ends_and_ppo_trains_through_it():
         assert infos[i]["TimeLimit.truncated"] is True
         assert infos[i]["statistics"][0]["sigma"] > 0
     with pytest.raises(ValueError, match="same_step"):
-        SB3VecEnv(gym.make_vec("pantogym/Pantograph-v0", num_envs=2, vectorization_mode="vector_entry_point"))
+        SB3VecEnv(gym.make_vec("pantogym/Pantograph-v1", num_envs=2, vectorization_mode="vector_entry_point"))
 
     torch.set_num_threads(1)
-    train = VecMonitor(make_sb3_vec_env("pantogym/Pantograph-v0", n_envs=4, seed=0, **SHORT))
+    train = VecMonitor(make_sb3_vec_env("pantogym/Pantograph-v1", n_envs=4, seed=0, **SHORT))
     model = sb3.PPO("MlpPolicy", train, n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu")
     model.learn(total_timesteps=512)
     assert model.num_timesteps >= 512

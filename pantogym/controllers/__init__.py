@@ -1,18 +1,25 @@
-"""Classical controllers acting on the env's observation, and the linear design model.
+"""Classical controllers acting on the env's observation, the linear design model, and trained policies.
 
-python-control is imported here (and in :mod:`pantogym.comparison`), never by ``import pantogym``.
 Each controller is built for an env (``PlantInfo.of(env)``), maps an observation to an action
-(``controller(obs)``) and has ``reset()``.
+(``controller(obs)``) and has ``reset()``. The names below are loaded on first use: the classical
+ones need python-control (the ``control`` extra), :class:`SB3Policy` needs stable-baselines3 (the
+``rl`` extra), and neither is imported by ``import pantogym`` or by loading a policy alone.
 """
 
-from .base import Controller, Measurements, PassiveController, PlantInfo
-from .design import DesignModel, design_model
-from .feedforward import SpanFeedforward, learn_span_feedforward
-from .lqr import LQGController, LQRController, OperatingPoint, ScheduledLQRController
-from .pid import PIDController, PIDGains
+from importlib import import_module
 
-__all__ = [
-    "Controller", "Measurements", "PassiveController", "PlantInfo", "DesignModel", "design_model", "SpanFeedforward",
-    "learn_span_feedforward", "LQGController", "LQRController", "OperatingPoint", "ScheduledLQRController", "PIDController",
-    "PIDGains",
-]  # fmt: skip
+from .base import Controller, Measurements, PassiveController, PlantInfo
+
+_LAZY = {
+    "DesignModel": "design", "design_model": "design", "SpanFeedforward": "feedforward", "learn_span_feedforward": "feedforward",
+    "LQGController": "lqr", "LQRController": "lqr", "OperatingPoint": "lqr", "ScheduledLQRController": "lqr",
+    "PIDController": "pid", "PIDGains": "pid", "SB3Policy": "policy",
+}  # fmt: skip
+
+__all__ = ["Controller", "Measurements", "PassiveController", "PlantInfo", *_LAZY]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -11,18 +11,23 @@ import os
 import pickle
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
+from ..package_data import package_path
 from .base import Controller, PlantInfo
-from .residual import BASE_FILE, BaseDesign
+
+if TYPE_CHECKING:
+    from .residual import BaseDesign
 
 __all__ = ["SB3Policy", "SHIPPED_POLICIES_DIR", "policy_directory"]
 
-# agents/policies/ of the source tree (a wheel does not carry it: pass a directory there)
-SHIPPED_POLICIES_DIR = Path(__file__).resolve().parents[2] / "agents" / "policies"
+# installed with the package; the source tree's agents/policies/ links here
+SHIPPED_POLICIES_DIR = package_path("policies")
+# beside a residual policy: its classical base (pantogym.controllers.residual, which needs python-control)
+BASE_FILE = "base.json"
 
 
 def policy_directory(name_or_directory: str | os.PathLike[str]) -> Path:
@@ -79,7 +84,11 @@ class SB3Policy(Controller):
             warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored because a custom `replay_buffer_class`")
             model = algorithm.load(directory / f"{prefix}model.zip", device="cpu")
         stats = directory / f"{prefix}vecnormalize.pkl"
-        base = BaseDesign.load(directory) if (directory / BASE_FILE).exists() else None
+        base = None
+        if (directory / BASE_FILE).exists():
+            from .residual import BaseDesign  # python-control: only a residual policy needs it
+
+            base = BaseDesign.load(directory)
         if stats.exists():
             with stats.open("rb") as fh:
                 normalizer = pickle.load(fh)

@@ -22,10 +22,10 @@ import numpy as np
 from .base import Controller, PlantInfo
 from .feedforward import SpanFeedforward
 from .pid import PIDController, PIDGains
+from .policy import BASE_FILE
 
 __all__ = ["BaseDesign", "ResidualActionWrapper", "BASE_FILE", "RESIDUAL_CONTROLLERS"]
 
-BASE_FILE = "base.json"
 RESIDUAL_CONTROLLERS = ("pid", "feedforward", "pid+feedforward")  # the bases that are saved as parameters
 
 

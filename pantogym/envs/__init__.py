@@ -1,7 +1,9 @@
 """Gymnasium environments. Registered on ``import pantogym``; safe to register twice.
 
 External code that does not import pantogym reaches them as
-``gym.make("pantogym:pantogym/Pantograph-v0")`` (Gymnasium imports the module before the id).
+``gym.make("pantogym:pantogym/Pantograph-v1")`` (Gymnasium imports the module before the id).
+The v0 ids are kept unchanged for results published on them (v1 charges a terminated episode for
+the rest of the pass; see the Version History of :class:`PantographEnv`).
 """
 
 from __future__ import annotations
@@ -17,12 +19,19 @@ __all__ = [
     "register_envs", "ENV_IDS",
 ]  # fmt: skip
 
+_SINGLE = "pantogym.envs.pantograph_env:PantographEnv"
+_RANDOMIZED = "pantogym.envs.randomized_env:RandomizedPantographEnv"
 _VECTOR = "pantogym.envs.vector_env:PantographVectorEnv"
+_DUAL = {"n_pantographs": 2, "spacing_m": 200.0}
+_V0 = {"charge_termination": False}
 # id -> (entry point, native vector entry point or None, default keyword arguments)
 ENV_IDS: dict[str, tuple[str, str | None, dict]] = {
-    "pantogym/Pantograph-v0": ("pantogym.envs.pantograph_env:PantographEnv", _VECTOR, {}),
-    "pantogym/PantographRandomized-v0": ("pantogym.envs.randomized_env:RandomizedPantographEnv", None, {}),
-    "pantogym/DualPantograph-v0": ("pantogym.envs.pantograph_env:PantographEnv", _VECTOR, {"n_pantographs": 2, "spacing_m": 200.0}),
+    "pantogym/Pantograph-v1": (_SINGLE, _VECTOR, {}),
+    "pantogym/PantographRandomized-v1": (_RANDOMIZED, None, {}),
+    "pantogym/DualPantograph-v1": (_SINGLE, _VECTOR, _DUAL),
+    "pantogym/Pantograph-v0": (_SINGLE, _VECTOR, _V0),
+    "pantogym/PantographRandomized-v0": (_RANDOMIZED, None, _V0),
+    "pantogym/DualPantograph-v0": (_SINGLE, _VECTOR, {**_DUAL, **_V0}),
 }
 
 

@@ -21,7 +21,10 @@ from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK
 from ..metrics import MEASUREMENT_BAND_HZ
 from ..simulator import SimulationError, Simulator
 
-__all__ = ["ControlBatch", "StepReport", "draw_sensor_noise", "OBSERVATION_PER_PANTOGRAPH", "FAILURE_HEIGHT_M", "PREVIEW_ELASTICITY_STEP_M"]
+__all__ = [
+    "ControlBatch", "StepReport", "draw_sensor_noise", "termination_charge_per_step", "OBSERVATION_PER_PANTOGRAPH", "FAILURE_HEIGHT_M",
+    "PREVIEW_ELASTICITY_STEP_M",
+]  # fmt: skip
 
 # (name, unit, scale): observation entry = value / scale; one block per controlled pantograph.
 OBSERVATION_PER_PANTOGRAPH = (
@@ -35,8 +38,20 @@ OBSERVATION_PER_PANTOGRAPH = (
     ("sin(2 pi position in span)", "1", 1.0),
     ("cos(2 pi position in span)", "1", 1.0),
 )
-FAILURE_HEIGHT_M = 0.5
+FAILURE_HEIGHT_M = 0.5  # [A] head this far from the wire's design height: off the wire, outside the model
 PREVIEW_ELASTICITY_STEP_M = 0.5  # grid of the preview's elasticity table [A: droppers lie >= 4 m apart]
+
+
+def termination_charge_per_step(step_reward: np.ndarray, loss_weight: float, effort_weight: float) -> np.ndarray:
+    """Reward charged for each control step of the pass a terminated episode no longer runs.
+
+    A head that left the wire would have run the rest of the pass without contact: every physics
+    step with the filtered force at 0 (force term -1) and the raw force at 0 (loss term
+    ``-loss_weight``), at full effort at worst (``-effort_weight``). The terminating step's own
+    reward is charged instead where it was worse (a head pushed far up presses the wire hard), so
+    that leaving the wire never pays more than staying on it to the end of the pass.
+    """
+    return np.minimum(step_reward, -(1.0 + loss_weight + effort_weight))
 
 
 def draw_sensor_noise(rng: np.random.Generator, sigma_n: float, n_pantographs: int) -> np.ndarray:
@@ -44,12 +59,15 @@ def draw_sensor_noise(rng: np.random.Generator, sigma_n: float, n_pantographs: i
     return rng.normal(0.0, sigma_n, n_pantographs) if sigma_n > 0 else np.zeros(n_pantographs)
 
 
+REWARD_TERMS = ("reward_force", "reward_loss", "reward_effort", "reward_termination")  # info keys, StepReport.reward_terms' columns
+
+
 class StepReport(NamedTuple):
     """What one control period gave, one row per copy (see :meth:`ControlBatch.step`)."""
 
     obs: np.ndarray  # (n, n_obs) float32
-    reward: np.ndarray  # (n,): force + loss + effort terms
-    reward_terms: np.ndarray  # (n, 3): force, loss and effort terms
+    reward: np.ndarray  # (n,): the sum of the reward terms
+    reward_terms: np.ndarray  # (n, 4): force, loss, effort and termination terms (REWARD_TERMS)
     terminated: np.ndarray  # (n,) bool: a head left the wire
     truncated: np.ndarray  # (n,) bool: the end of the pass, not terminated
     contact_force_n: np.ndarray  # (n, n_p): raw contact force at the last physics step
@@ -57,11 +75,8 @@ class StepReport(NamedTuple):
 
     def info(self, i: int) -> dict[str, Any]:
         """The single environment's ``info`` of copy ``i`` (without the end-of-episode statistics)."""
-        force, loss, effort = (float(t) for t in self.reward_terms[i])
         return {
-            "reward_force": force,
-            "reward_loss": loss,
-            "reward_effort": effort,
+            **{key: float(t) for key, t in zip(REWARD_TERMS, self.reward_terms[i])},
             "contact_force_n": self.contact_force_n[i].copy(),
             "actuator_force_n": self.actuator_force_n[i].copy(),
         }
@@ -75,8 +90,8 @@ class ControlBatch:
         actuator: loaded actuator config.
         control_period_s: a whole number of the simulators' time steps.
         controlled: indices of the pantographs the actions drive.
-        sensor_bandwidth_hz, force_reference_n, loss_weight, effort_weight, filtered_reward: as the
-            environment's arguments of the same names.
+        sensor_bandwidth_hz, force_reference_n, loss_weight, effort_weight, filtered_reward,
+            failure_height_m, charge_termination: as the environment's arguments of the same names.
         preview_m: distances ahead (m) at which the observation holds the static height and elasticity.
         state_block: what follows the measured block: 0 nothing, 1 every pantograph mass's state, 2 those and the catenary's.
     """
@@ -93,6 +108,8 @@ class ControlBatch:
         loss_weight: float,
         effort_weight: float,
         filtered_reward: bool,
+        failure_height_m: float = FAILURE_HEIGHT_M,
+        charge_termination: bool = True,
         preview_m: tuple[float, ...] = (),
         state_block: int = 0,
     ) -> None:
@@ -105,6 +122,8 @@ class ControlBatch:
         self.delay_periods = int(round(actuator.delay_s / control_period_s))
         self.controlled = np.ascontiguousarray(controlled, dtype=np.int64)
         self.force_reference_n = force_reference_n
+        self.loss_weight, self.effort_weight = loss_weight, effort_weight
+        self.charge_termination = charge_termination
         self.reward_sos = scipy.signal.butter(2, MEASUREMENT_BAND_HZ, fs=1.0 / sim.dt_s, output="sos")
         floats = np.zeros(control.N_FLOAT_PARAMS)
         floats[control.P_ACTUATOR_DECAY] = math.exp(-sim.dt_s / actuator.time_constant_s)
@@ -116,7 +135,7 @@ class ControlBatch:
         floats[control.P_EFFORT_WEIGHT] = effort_weight
         floats[control.P_SPEED_M_PER_S] = sim.speed_m_per_s
         floats[control.P_DT_S] = sim.dt_s
-        floats[control.P_FAILURE_HEIGHT_M] = FAILURE_HEIGHT_M
+        floats[control.P_FAILURE_HEIGHT_M] = failure_height_m
         ints = np.zeros(control.N_INT_PARAMS, dtype=np.int64)
         ints[control.P_FRAME_MASS] = sim.pantograph.frame_mass
         ints[control.P_FILTERED_REWARD] = int(filtered_reward)
@@ -197,8 +216,14 @@ class ControlBatch:
         terminated = active & (terms[:, 3] > 0.0)
         steps_left = steps_left - self.substeps * active  # the kernel moved the active copies on
         truncated = active & (steps_left < self.substeps) & ~terminated
-        reward = np.where(active, terms[:, 0] + terms[:, 1] + terms[:, 2], 0.0)
-        return StepReport(obs, reward, terms[:, :3], terminated, truncated, forces[:, 0], forces[:, 1])
+        step_reward = terms[:, 0] + terms[:, 1] + terms[:, 2]
+        if self.charge_termination:  # the control steps the pass still had, each at the charge
+            charge = termination_charge_per_step(step_reward, self.loss_weight, self.effort_weight) * (steps_left // self.substeps)
+            terms[:, 3] = np.where(terminated, charge, 0.0)
+        else:
+            terms[:, 3] = 0.0
+        reward = np.where(active, step_reward + terms[:, 3], 0.0)
+        return StepReport(obs, reward, terms, terminated, truncated, forces[:, 0], forces[:, 1])
 
     def env_state(self, i: int) -> tuple[np.ndarray, ...]:
         """Copy ``i``'s actuator, sensor and reward-filter arrays (live; see pantogym.kernels.control)."""

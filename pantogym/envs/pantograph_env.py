@@ -10,9 +10,9 @@ import numpy as np
 from gymnasium import spaces
 
 from ..arguments import non_negative_number, positive_number
-from ..config import ActuatorConfig, CatenaryConfig, PantographConfig, load_actuator
+from ..config import ActuatorConfig, CatenaryConfig, ConfigError, PantographConfig, load_actuator
 from ..simulator import DEFAULT_DT_S, MODELS, Simulator
-from .batch import OBSERVATION_PER_PANTOGRAPH, ControlBatch, draw_sensor_noise
+from .batch import FAILURE_HEIGHT_M, OBSERVATION_PER_PANTOGRAPH, ControlBatch, draw_sensor_noise
 
 __all__ = ["PantographEnv", "OBSERVATION_PER_PANTOGRAPH", "OBSERVATION_MODES", "check_actions"]
 
@@ -20,8 +20,16 @@ OBSERVATION_MODES = ("measured", "pantograph", "full")  # what follows the measu
 
 
 def check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """Actions as float64 of ``shape``, clipped to [-1, 1]; a wrong shape, NaN or inf raises ValueError."""
-    actions = np.asarray(actions, dtype=float)
+    """Actions as float64 of ``shape``, clipped to [-1, 1]; anything but real numbers (strings, bools,
+    complex, None, objects, ragged lists), a wrong shape, NaN or inf raises ValueError."""
+    try:
+        array = np.asarray(actions)
+    except (ValueError, TypeError) as exc:  # ragged nesting
+        raise ValueError(f"action must be an array of real numbers of shape {shape}, got {actions!r}") from exc
+    # Only numbers: a cast to float would parse strings, turn bools into 1.0 and drop imaginary parts.
+    if array.dtype.kind not in "fiu":
+        raise ValueError(f"action must hold real numbers (like the float32 action space), got {type(actions).__name__} of dtype {array.dtype}")
+    actions = array.astype(float)
     if actions.shape != shape:
         actions = actions.reshape(-1) if actions.size == int(np.prod(shape)) and len(shape) == 1 else actions
         if actions.shape != shape:
@@ -83,14 +91,23 @@ class PantographEnv(gym.Env):
     - effort_weight * mean(action^2)``, over the physics steps k of the control period and the
     pantographs on the wire. F is the contact force through a causal 20 Hz low-pass (2nd-order
     Butterworth, the EN 50317 band; ``filtered_reward=False`` takes the raw force), F_raw the raw
-    force. F_ref defaults to the pantograph's mean uplift force at the speed. Each term is in
-    ``info`` every step (``reward_force``, ``reward_loss``, ``reward_effort``).
+    force. F_ref defaults to the pantograph's mean uplift force at the speed.
+
+    Every reward is negative, so an episode cut short would pay less: the step that terminates an
+    episode (see Episode End) is also charged for each control step the pass still had, at
+    ``-(1 + loss_weight + effort_weight)`` (a step without contact, at full effort) or at that
+    step's own reward if it was worse (``pantogym.envs.batch.termination_charge_per_step``). A
+    terminated episode therefore returns less than any episode on the same plant that stays on
+    the wire to the end (``charge_termination=False`` turns the charge off, as in v0). Each term
+    is in ``info`` every step (``reward_force``, ``reward_loss``, ``reward_effort``,
+    ``reward_termination``); they add up to the reward.
 
     ## Episode End
 
     ``truncated=True`` when the leading pantograph reaches the end of the section (one pass).
-    ``terminated=True`` only if a pantograph head leaves +/-0.5 m around the contact wire's design
-    height: the pantograph has left the wire, and the model no longer describes it. At the end,
+    ``terminated=True`` only if a pantograph head leaves +/-``failure_height_m`` (default 0.5 m)
+    around the contact wire's design height: the pantograph has left the wire, and the model no
+    longer describes it. At the end,
     ``info["statistics"]`` holds, per pantograph, the EN 50318/50367 statistics of the pass from
     :mod:`pantogym.metrics` (the numbers ``pantogym simulate`` prints) and its RMS actuator force
     (``rms_actuator_n``).
@@ -106,12 +123,14 @@ class PantographEnv(gym.Env):
     ``n_pantographs`` and ``spacing_m``, ``controlled`` (``"all"`` or ``"trailing"``),
     ``control_period_s`` (default 5 ms), ``model`` (``"modal"`` default, or ``"exact"``),
     ``sensor_noise_n``, ``sensor_bandwidth_hz``, ``force_reference_n``, ``loss_weight``,
-    ``effort_weight``, ``filtered_reward``, ``preview_m``, ``observation`` (``"measured"``,
-    ``"pantograph"`` or ``"full"``), ``render_mode``.
+    ``effort_weight``, ``filtered_reward``, ``failure_height_m``, ``charge_termination``,
+    ``preview_m``, ``observation`` (``"measured"``, ``"pantograph"`` or ``"full"``), ``render_mode``.
 
     ## Version History
 
-    * v0: initial version.
+    * v1: a terminated episode is charged for the rest of the pass (see Rewards), so that leaving
+      the wire no longer ends the penalties early; ``info["reward_termination"]``.
+    * v0: initial version (``charge_termination=False``; otherwise as v1).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -134,6 +153,8 @@ class PantographEnv(gym.Env):
         loss_weight: float = 1.0,
         effort_weight: float = 0.01,
         filtered_reward: bool = True,
+        failure_height_m: float = FAILURE_HEIGHT_M,
+        charge_termination: bool = True,
         preview_m: tuple[float, ...] | list[float] = (),
         observation: str = "measured",
         render_mode: str | None = None,
@@ -162,6 +183,8 @@ class PantographEnv(gym.Env):
             loss_weight=non_negative_number("loss_weight", loss_weight),
             effort_weight=non_negative_number("effort_weight", effort_weight),
             filtered_reward=bool(filtered_reward),
+            failure_height_m=positive_number("failure_height_m", failure_height_m),
+            charge_termination=bool(charge_termination),
             preview_m=self.preview_m,
             state_block=OBSERVATION_MODES.index(observation),
         )
@@ -172,6 +195,14 @@ class PantographEnv(gym.Env):
         self.actuator_config = load_actuator(actuator)
         self._simulator_args["actuator_on"] = self.actuator_config.applied_to
         self._sim = self._new_simulator()  # validates the configs and the speed now, not at reset
+        # The batch keeps a queue of the delayed commands: a delay as long as the pass would never act
+        # (and an absurd one could not be allocated).
+        pass_steps = self._sim.n_steps_total // round(substeps)
+        if self.actuator_config.delay_s / control_period_s >= pass_steps:
+            raise ConfigError(
+                f"{self.actuator_config.source}: delay_s: must be shorter than the pass ({pass_steps} control steps of "
+                f"{control_period_s} s), got {self.actuator_config.delay_s}"
+            )
         self.n_pantographs = self._sim.n_pantographs
         self.controlled = np.arange(self.n_pantographs) if controlled == "all" else np.array([self.n_pantographs - 1])
         self._batch = self._new_batch([self._sim])

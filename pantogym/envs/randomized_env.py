@@ -58,7 +58,8 @@ class RandomizedPantographEnv(PantographEnv):
 
     ## Version History
 
-    * v0: initial version.
+    * v1: a terminated episode is charged for the rest of the pass, as in ``Pantograph-v1``.
+    * v0: initial version (``charge_termination=False``).
     """
 
     def __init__(
@@ -75,7 +76,7 @@ class RandomizedPantographEnv(PantographEnv):
                 "drawn catenary variant; use observation='pantograph' for the pantograph's whole state"
             )
         if "speed_kmh" in kwargs:
-            raise ValueError("speed_kmh is drawn at each reset in the randomised environment; use pantogym/Pantograph-v0 for a fixed speed")
+            raise ValueError("speed_kmh is drawn at each reset in the randomised environment; use pantogym/Pantograph-v1 for a fixed speed")
         base = load_catenary(catenary)
         self._catenary_bank = [base.scaled(contact_tension_scale=tension, damping_scale=damping) for tension, damping in CATENARY_BANK]
         self._pantograph_config = load_pantograph(pantograph)

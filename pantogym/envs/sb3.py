@@ -95,7 +95,7 @@ def _unbatch(infos: dict[str, Any], per_env: list[dict[str, Any]]) -> None:
             per_env[i][key] = values[i]
 
 
-def make_sb3_vec_env(env_id: str = "pantogym/Pantograph-v0", n_envs: int = 8, *, seed: int | None = None, **kwargs: Any) -> SB3VecEnv:
+def make_sb3_vec_env(env_id: str = "pantogym/Pantograph-v1", n_envs: int = 8, *, seed: int | None = None, **kwargs: Any) -> SB3VecEnv:
     """``n_envs`` copies of a pantogym id with a native vector form, as an SB3 ``VecEnv``."""
     vector_env = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", autoreset_mode="same_step", **kwargs)
     env = SB3VecEnv(vector_env)

@@ -9,7 +9,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .batch import draw_sensor_noise
+from .batch import REWARD_TERMS, draw_sensor_noise
 from .pantograph_env import PantographEnv, check_actions
 
 __all__ = ["PantographVectorEnv"]
@@ -18,8 +18,8 @@ __all__ = ["PantographVectorEnv"]
 class PantographVectorEnv(VectorEnv):
     """``num_envs`` copies of :class:`PantographEnv` with the same arguments, stepped together.
 
-    Reached as ``gym.make_vec("pantogym/Pantograph-v0", num_envs=N,
-    vectorization_mode="vector_entry_point")`` (also ``DualPantograph-v0``); keyword arguments are
+    Reached as ``gym.make_vec("pantogym/Pantograph-v1", num_envs=N,
+    vectorization_mode="vector_entry_point")`` (also ``DualPantograph-v1`` and the v0 ids); keyword arguments are
     those of :class:`PantographEnv`, plus:
 
     * ``autoreset_mode``: ``"next_step"`` (default, Gymnasium's default: the step after an episode's
@@ -121,9 +121,8 @@ class PantographVectorEnv(VectorEnv):
         reported = active & ~ended if same_step else active
         infos: dict[str, Any] = {}
         if reported.any():
-            values = {"reward_force": report.reward_terms[:, 0], "reward_loss": report.reward_terms[:, 1],
-                      "reward_effort": report.reward_terms[:, 2], "contact_force_n": report.contact_force_n,
-                      "actuator_force_n": report.actuator_force_n}  # fmt: skip
+            values = {**{key: report.reward_terms[:, j] for j, key in enumerate(REWARD_TERMS)},
+                      "contact_force_n": report.contact_force_n, "actuator_force_n": report.actuator_force_n}  # fmt: skip
             for key, value in values.items():
                 infos[key] = np.where(reported.reshape(-1, *[1] * (value.ndim - 1)), value, 0.0)
                 infos[f"_{key}"] = reported.copy()
