@@ -11,12 +11,13 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[plot,test,rl,control]"
 	touch $@
 
-.PHONY: setup run test bench
+.PHONY: setup run test bench docs
 setup: $(BIN)/.installed
 
 run: setup
 	$(BIN)/pantogym validate
 	$(BIN)/pantogym compare --out agents/results
+	$(BIN)/pantogym compare --actuators head-fast --speeds 300 320 --no-dual --no-robustness --out agents/results/head-fast
 
 test: setup
 	$(BIN)/ruff check pantogym tests agents
@@ -24,3 +25,7 @@ test: setup
 
 bench: setup
 	$(BIN)/pantogym bench
+
+docs: setup
+	$(BIN)/python -m pip install --quiet -e ".[docs]"
+	$(BIN)/mkdocs build --strict

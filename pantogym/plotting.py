@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import re
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -19,6 +21,21 @@ def _pyplot():
     except ImportError as exc:  # pragma: no cover - depends on the installation
         raise ImportError("plotting needs matplotlib: pip install 'pantogym[plot]'") from exc
     return plt
+
+
+def _env_name(env_id: str) -> str:
+    """An env id without its version: ``pantogym/Pantograph-v1`` -> ``pantogym/Pantograph``."""
+    return re.sub(r"-v\d+$", "", env_id)
+
+
+# matplotlib's ten-colour cycle, then darker ones: a comparison with every shipped policy has 11 controllers
+CONTROLLER_COLORS = tuple(f"C{i}" for i in range(10)) + ("black", "#00008b", "#8b0000", "#006400", "#8b008b")
+
+
+def _controller_colors(controllers: Iterable[str]) -> dict[str, str]:
+    """One colour per controller, in order of first appearance, the same in every panel and figure."""
+    names = dict.fromkeys(controllers)
+    return {name: CONTROLLER_COLORS[i % len(CONTROLLER_COLORS)] for i, name in enumerate(names)}
 
 
 def plot_result(result: SimulationResult, path: str | os.PathLike[str]) -> None:
@@ -113,22 +130,29 @@ def render_frame(sim: Simulator, force_reference_n: float, *, window_m: float = 
 
 def plot_comparison(comparison: dict, directory: str | os.PathLike[str]) -> list[str]:
     """Figures of a :func:`pantogym.comparison.run_comparison` result into ``directory``: the
-    20 Hz contact force along the track per controller (the traced case), and sigma against speed
-    per controller and catenary (nominal plant, single pantograph). Returns the file paths."""
+    20 Hz contact force along the track per controller (the traced case; ``force_along_track.png``),
+    sigma against speed per controller, one panel per catenary (and actuator, when there are
+    several), nominal plant, single pantograph (``sigma_vs_speed.png``; a panel shows only the
+    controllers with rows on it), and each controller's sigma against passive on every randomised
+    plant (``randomized_plants.png``). A figure whose rows are absent is not written. Each
+    controller has one colour in every figure. Returns the file paths."""
     plt = _pyplot()
     os.makedirs(directory, exist_ok=True)
     paths = []
-    traces = comparison["traces"]
-    if traces:
-        labels = list(traces)
-        case = labels[0].rsplit(" ", 1)[0]
-        passive = traces.get(f"{case} passive")
-        others = [label for label in labels if label != f"{case} passive"]
+    traces = comparison.get("traces") or {}
+    labels = list(traces)
+    case = labels[0].rsplit(" ", 1)[0] if labels else ""
+    passive = traces.get(f"{case} passive")
+    others = [label for label in labels if label != f"{case} passive"]
+    # one colour per controller in every figure: the rows' order (passive first), then traced controllers
+    colors = _controller_colors([*(r["controller"] for r in comparison["rows"]), *(label.rsplit(" ", 1)[1] for label in labels)])
+    if others:  # one panel per controlled run, passive behind it
         start, end = traces[labels[0]]["evaluation_range_m"]
         fig, axes = plt.subplots(len(others), 1, figsize=(11, 1.6 * len(others) + 0.8), sharex=True, sharey=True, squeeze=False)
         for ax, label in zip(axes[:, 0], others):
             controller = label.rsplit(" ", 1)[1]
-            styles = ((passive, {"color": "0.7", "lw": 0.8, "label": "passive"}), (traces[label], {"lw": 0.9, "label": controller}))
+            styles = ((passive, {"color": "0.7", "lw": 0.8, "label": "passive"}),
+                      (traces[label], {"color": colors[controller], "lw": 0.9, "label": controller}))  # fmt: skip
             for trace, style in styles:
                 if trace is None:
                     continue
@@ -143,18 +167,22 @@ def plot_comparison(comparison: dict, directory: str | os.PathLike[str]) -> list
         paths.append(os.path.join(directory, "force_along_track.png"))
         fig.savefig(paths[-1], dpi=110)
         plt.close(fig)
-    rows = [r for r in comparison["rows"] if r["plant"] == "nominal" and r["env"].endswith("/Pantograph-v0")]
-    catenaries = sorted({r["catenary"] for r in rows})
+    rows = [r for r in comparison["rows"] if r["plant"] == "nominal" and _env_name(r["env"]) == "pantogym/Pantograph"]
+    panels = sorted({(r["catenary"], r["actuator"]) for r in rows})
     if rows:
-        fig, axes = plt.subplots(1, len(catenaries), figsize=(5.5 * len(catenaries), 4), squeeze=False)
-        for ax, catenary in zip(axes[0], catenaries):
-            for controller in dict.fromkeys(r["controller"] for r in rows):
-                mine = sorted((r["speed_kmh"], r["sigma"]) for r in rows if r["catenary"] == catenary and r["controller"] == controller)
-                ax.plot(*zip(*mine), "o-", label=controller)
-            bound = sorted({(r["speed_kmh"], r["bound_sigma"]) for r in rows if r["catenary"] == catenary})
-            ax.plot(*zip(*bound), "k:", label="linear bound")
-            ax.set(xlabel="speed (km/h)", ylabel="sigma (N)", title=catenary)
-        axes[0][0].legend(fontsize=8)
+        several_actuators = len({actuator for _, actuator in panels}) > 1
+        fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4), squeeze=False)
+        for ax, (catenary, actuator) in zip(axes[0], panels):
+            here = [r for r in rows if (r["catenary"], r["actuator"]) == (catenary, actuator)]
+            for controller in dict.fromkeys(r["controller"] for r in here):  # only controllers with rows on this panel
+                mine = sorted((r["speed_kmh"], r["sigma"]) for r in here if r["controller"] == controller)
+                ax.plot(*zip(*mine), "o-", color=colors[controller], label=controller)
+            bound: dict[float, float] = {}  # one per case (every row of a case carries its passive run's)
+            for r in sorted(here, key=lambda r: r["controller"] != "passive"):
+                bound.setdefault(r["speed_kmh"], r["bound_sigma"])
+            ax.plot(*zip(*sorted(bound.items())), "k:", label="linear bound")
+            ax.set(xlabel="speed (km/h)", ylabel="sigma (N)", title=f"{catenary}, {actuator}" if several_actuators else catenary)
+            ax.legend(fontsize=8)
         fig.tight_layout()
         paths.append(os.path.join(directory, "sigma_vs_speed.png"))
         fig.savefig(paths[-1], dpi=120)
@@ -167,7 +195,8 @@ def plot_comparison(comparison: dict, directory: str | os.PathLike[str]) -> list
         for r in randomized:
             if r["controller"] != "passive":
                 change = 100.0 * (np.array(r["episode_sigma"]) / np.array(passive["episode_sigma"]) - 1.0)
-                ax.plot(speeds, change, "o", ms=4, label=f"{r['controller']} (mean {r['sigma_change_pct']:+.0f} %)")
+                ax.plot(speeds, change, "o", ms=4, color=colors[r["controller"]],
+                        label=f"{r['controller']} (mean {r['sigma_change_pct']:+.0f} %)")  # fmt: skip
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set(xlabel="drawn speed (km/h)", ylabel="sigma against passive, same plant (%)",
                title=f"{passive['catenary']}: nominal designs on {len(speeds)} randomised plants")  # fmt: skip
