@@ -12,6 +12,7 @@ import numpy as np
 
 from . import __version__
 from .config import CONFIG_KINDS, ConfigError
+from .package_data import missing_extra
 
 OK = "pass"
 FAIL = "FAIL"
@@ -266,6 +267,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.soak:
+        return _bench_soak(args)
     if args.env:
         return _bench_envs(args)
     from .simulator import DEFAULT_DT_S
@@ -309,7 +312,7 @@ def _bench_envs(args: argparse.Namespace) -> int:
     cases = [("pantogym/Pantograph-v1", {}), ("pantogym/Pantograph-v1", {"catenary": "en50318-2002", "pantograph": "en50318-2002",
              "speed_kmh": 300.0}), ("pantogym/DualPantograph-v1", {})]  # fmt: skip
     rows = [bench_env(env_id, episodes=args.repeats, **kwargs) for env_id, kwargs in cases]
-    vector_rows = [bench_vector_env("pantogym/Pantograph-v1", n, episodes=args.repeats) for n in args.num_envs]
+    vector_rows = [bench_vector_env("pantogym/Pantograph-v1", n, episodes=args.repeats) for n in args.num_envs or [1, 8, 64]]
     if args.json:
         print(json.dumps({"single": rows, "vector": vector_rows}, indent=2))
         return 0
@@ -327,6 +330,30 @@ def _bench_envs(args: argparse.Namespace) -> int:
     table = [[label(r), str(r["num_envs"]), str(r["threads"]), rates(r)] for r in vector_rows]
     print(_table(["native vector env", "copies", "threads", "aggregated env steps/s min / median / max"], table))
     print(f"\n{args.repeats} episodes each after a warm-up episode; random actions; one process ({os.cpu_count()} cores here).")
+    return 0
+
+
+def _bench_soak(args: argparse.Namespace) -> int:
+    from .studies import soak_vector_env
+
+    trace = not args.no_trace
+    reports = [soak_vector_env("pantogym/Pantograph-v1", n, episodes=args.episodes, trace_python=trace) for n in args.num_envs or [8]]
+    if args.json:
+        print(json.dumps(reports, indent=2))
+        return 0
+    for r in reports:
+        print(f"native vector env {r['env_id']}, {r['num_envs']} copies ({r['threads']} threads), {r['episodes_per_copy']} episodes "
+              f"of {r['steps_per_episode']} steps per copy, next-step autoreset, random actions")  # fmt: skip
+        table = [[str(row["episodes"]), str(row["env_steps"]), f"{row['wall_s']:.1f}", f"{row['steps_per_s']:.0f}", f"{row['rss_mb']:.1f}",
+                  f"{row['traced_mb']:.3f}"] for row in r["samples"]]  # fmt: skip
+        print(_table(["episodes", "env steps", "wall (s)", "env steps/s", "RSS (MB)", "traced (MB)"], table))
+        print(
+            f"RSS {r['rss_start_mb']:.1f} -> {r['rss_end_mb']:.1f} MB ({r['rss_growth_mb']:+.2f} MB, "
+            f"{r['rss_slope_mb_per_100_episodes']:+.3f} MB per 100 episodes fitted, peak {r['rss_peak_mb']:.1f} MB); traced Python "
+            f"{r['traced_start_mb']:.3f} -> {r['traced_end_mb']:.3f} MB ({r['traced_growth_mb']:+.3f} MB); "
+            f"{r['env_steps']} env steps in {r['duration_s']:.1f} s, {r['steps_per_s']:.0f} env steps/s "
+            f"(tracemalloc {'on: about 2.5 times slower' if r['trace_python'] else 'off'})\n"
+        )
     return 0
 
 
@@ -396,7 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--randomized-episodes", type=int, default=20,
                    help="plants of PantographRandomized-v1 (evaluation seeds 1000, 1001, ...) in the off-design block (without --seeds)")
     p.add_argument("--policies", nargs="*", default=None,
-                   help="directories of trained policies (agents/train.py) to add (default: the shipped ones in agents/policies/)")
+                   help="directories of trained policies (agents/train.py) to add (default: the shipped ones, pantogym/policies/)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes running the cases (default: one per core)")
     p.add_argument("--out", help="directory for comparison.json, comparison.md and the figures")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
@@ -411,7 +438,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="also time the exact model at this coarser step (default 7e-4 s: the largest within 2 %% of a fine run)",
     )
     p.add_argument("--env", action="store_true", help="time the Gymnasium environments instead (env steps per second)")
-    p.add_argument("--num-envs", type=int, nargs="+", default=[1, 8, 64], help="copies of the native vector env timed with --env")
+    p.add_argument("--soak", action="store_true", help="soak the native vector env instead: memory growth over many autoreset episodes")
+    p.add_argument("--episodes", type=int, default=50, help="episodes per copy with --soak")
+    p.add_argument("--no-trace", action="store_true", help="--soak without tracemalloc: RSS only, at full speed")
+    p.add_argument("--num-envs", type=int, nargs="+", default=None, help="copies of the native vector env (--env: 1 8 64, --soak: 8)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_bench)
     return parser
@@ -423,6 +453,12 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except (ConfigError, ValueError) as exc:
         print(f"pantogym {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:
+        hint = missing_extra(exc, f"pantogym {args.command}")
+        if hint is None:
+            raise
+        print(f"pantogym {args.command}: error: {hint}", file=sys.stderr)
         return 2
 
 

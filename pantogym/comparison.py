@@ -28,6 +28,7 @@ from .controllers.pid import PIDController, PIDGains
 from .controllers.policy import SHIPPED_POLICIES_DIR, SB3Policy
 from .controllers.residual import BaseDesign
 from .metrics import FORCE_BANDS_HZ, band_shares
+from .simulator import SimulationError
 
 __all__ = [
     "TRAINING_SEEDS", "EVALUATION_SEEDS", "CONTROLLERS", "EpisodeResult", "run_episode", "operating_point", "tune_pid",
@@ -94,6 +95,12 @@ def run_episode(
         obs, reward, terminated, truncated, info = env.step(controller(obs))
         episode_return += float(reward)
     result = env.unwrapped.simulator.result()
+    for p, statistics in enumerate(info["statistics"]):
+        if "sigma" not in statistics:
+            raise SimulationError(
+                f"seed {seed}: the episode terminated at {float(result.position_m[p][-1]):.1f} m, before pantograph {p} reached the "
+                f"evaluation section {result.evaluation_range_m} m: there is nothing to score"
+            )
     shares = [
         band_shares(result.dt_s, result.position_m[p], result.contact_force_n[p], result.evaluation_range_m)
         for p in range(result.n_pantographs)
@@ -427,7 +434,7 @@ def compare_case(
 
 
 def shipped_policies() -> list[str]:
-    """Directories of the policies shipped in the source tree's agents/policies/ (none if absent)."""
+    """Directories of the policies installed with the package (``pantogym/policies/``; ``agents/policies/`` of the source tree)."""
     return sorted(str(p.parent) for p in SHIPPED_POLICIES_DIR.glob("*/config.json"))
 
 

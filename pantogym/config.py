@@ -429,7 +429,8 @@ def available_configs(kind: str) -> list[str]:
 
 def _resolve(name_or_path: str | os.PathLike[str], kind: str) -> Path:
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
+    # a name is a name even where a folder of that name exists (``--actuators head-fast --out head-fast``)
+    if path.suffix == ".toml" or path.is_file():
         if not path.is_file():
             raise ConfigError(f"{path}: no such {kind} config file")
         return path

@@ -23,6 +23,7 @@ __all__ = [
     "MEASUREMENT_BAND_HZ",
     "lowpass",
     "contact_statistics",
+    "samples_in_section",
     "en50367_target_mean_force_n",
     "en50367_checks",
     "STATISTIC_KEYS",
@@ -44,6 +45,12 @@ def lowpass(signal: np.ndarray, dt_s: float, cutoff_hz: float = MEASUREMENT_BAND
         raise ValueError(f"cutoff {cutoff_hz} Hz must lie between 0 and the Nyquist frequency {nyquist_hz:.1f} Hz")
     sos = scipy.signal.butter(4, cutoff_hz / nyquist_hz, output="sos")
     return scipy.signal.sosfiltfilt(sos, signal, axis=-1)
+
+
+def samples_in_section(position_m: np.ndarray, evaluation_range_m: tuple[float, float]) -> int:
+    """Samples of a record whose position (m) lies inside the evaluation section (start, end) in m."""
+    start, end = evaluation_range_m
+    return int(np.count_nonzero((position_m >= start) & (position_m <= end)))
 
 
 def contact_statistics(
@@ -69,7 +76,7 @@ def contact_statistics(
         raise ValueError("contact-force record holds NaN or infinite values")
     start, end = evaluation_range_m
     inside = (position_m >= start) & (position_m <= end)
-    if inside.sum() < 2:
+    if samples_in_section(position_m, evaluation_range_m) < 2:
         raise ValueError(
             f"the record covers too little of the evaluation section [{start}, {end}] m "
             f"(positions {position_m.min() if len(position_m) else 'none'}..{position_m.max() if len(position_m) else 'none'} m)"

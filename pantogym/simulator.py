@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .arguments import positive_number
+from .arguments import non_negative_number, positive_number
 from .catenary.modal import ModalCatenary, build_modal_catenary
 from .catenary.model import CatenaryModel, build_catenary_model
-from .config import ACTUATOR_TARGETS, CatenaryConfig, PantographConfig
+from .config import ACTUATOR_TARGETS, CatenaryConfig, PantographConfig, load_pantograph
 from .kernels.common import (
     DIAG_MAX_SLACK_ITERATIONS,
     DIAG_REFACTORISATIONS,
@@ -42,6 +42,9 @@ from .pantograph import PantographModel, build_pantograph_model
 __all__ = ["Simulator", "SimulationResult", "simulate", "DEFAULT_DT_S", "SimulationError"]
 
 MODELS = ("modal", "exact")
+# Each pantograph keeps work arrays the size of the catenary model (the exact one: 4 x its DOFs), and
+# no train raises more than a handful.
+MAX_PANTOGRAPHS = 100
 
 # Physics time step per model; a 5 ms control period holds a whole number of steps. Exact: halving
 # it changes sigma by less than 1 % on the validation cases (README, `pantogym convergence`).
@@ -88,17 +91,14 @@ class SimulationResult:
 
     def statistics(self) -> list[dict[str, float]]:
         """EN 50318 statistics per pantograph (keys of ``pantogym validate --json``)."""
-        return [
-            contact_statistics(
-                self.dt_s,
-                self.position_m[p],
-                self.contact_force_n[p],
-                self.support_uplift_m,
-                self.support_x_m,
-                self.evaluation_range_m,
-            )
-            for p in range(self.n_pantographs)
-        ]
+        return [self.pantograph_statistics(p) for p in range(self.n_pantographs)]
+
+    def pantograph_statistics(self, pantograph: int) -> dict[str, float]:
+        """EN 50318 statistics of pantograph ``pantograph`` (0 leads)."""
+        return contact_statistics(
+            self.dt_s, self.position_m[pantograph], self.contact_force_n[pantograph], self.support_uplift_m, self.support_x_m,
+            self.evaluation_range_m,
+        )
 
 
 class Simulator:
@@ -157,13 +157,30 @@ class Simulator:
             dt_s = DEFAULT_DT_S[model]
         speed_kmh = positive_number("speed_kmh", speed_kmh)
         dt_s = positive_number("dt_s", dt_s)
-        if isinstance(n_pantographs, bool) or not isinstance(n_pantographs, (int, np.integer)) or n_pantographs < 1:
-            raise ValueError(f"n_pantographs must be an integer >= 1, got {n_pantographs!r}")
-        if n_pantographs > 1:
-            spacing_m = positive_number("spacing_m", spacing_m)
+        if isinstance(n_pantographs, bool) or not isinstance(n_pantographs, (int, np.integer)) or not 1 <= n_pantographs <= MAX_PANTOGRAPHS:
+            raise ValueError(f"n_pantographs must be an integer >= 1 (and at most {MAX_PANTOGRAPHS}), got {n_pantographs!r}")
+        spacing_m = positive_number("spacing_m", spacing_m)  # unused by one pantograph, but a wrong value is a caller's error
+        if cutoff_hz is not None:  # checked for the exact model too (which does not use it); a bool is not 1 Hz
+            pair = isinstance(cutoff_hz, (tuple, list))
+            values = cutoff_hz if pair else (cutoff_hz,)
+            numbers = all(isinstance(c, (int, float)) and not isinstance(c, bool) and c > 0 for c in values)
+            if not numbers or (pair and len(values) != 2):
+                raise ValueError(
+                    f"cutoff_hz must be > 0 (inf keeps every mode), or a pair of such (contact wire, messenger); got {cutoff_hz!r}"
+                )
+        for name, flag in (("record", record), ("allow_supercritical", allow_supercritical)):
+            if not isinstance(flag, (bool, np.bool_)):  # a string such as "no" would count as true
+                raise ValueError(f"{name} must be True or False, got {flag!r}")
         self.model = model
         self.catenary: CatenaryModel = build_catenary_model(catenary)
         self.modal: ModalCatenary | None = build_modal_catenary(self.catenary, cutoff_hz=cutoff_hz) if model == "modal" else None
+        pantograph = load_pantograph(pantograph)
+        try:  # the aerodynamic uplift grows with the speed squared, which overflows for absurd speeds
+            uplift_n = pantograph.uplift_force_n(speed_kmh)
+        except OverflowError:
+            uplift_n = math.inf
+        if not math.isfinite(uplift_n):
+            raise ValueError(f"speed_kmh = {speed_kmh} gives a non-finite uplift force with {pantograph.source}")
         self.pantograph: PantographModel = build_pantograph_model(pantograph, speed_kmh, actuator_on=actuator_on)
         config = self.catenary.config
         wave_kmh = config.wave_speed_m_per_s * 3.6
@@ -173,7 +190,8 @@ class Simulator:
                 f"(sqrt(tension / linear mass) of {config.source}); pass allow_supercritical=True to run it anyway"
             )
         length = config.section_length_m
-        if not (isinstance(start_m, (int, float, np.integer, np.floating)) and math.isfinite(start_m) and 0 <= start_m < length):
+        start_m = non_negative_number("start_m", start_m)  # a number (not a bool), finite (an int beyond floats too)
+        if not start_m < length:
             raise ValueError(f"start_m must lie in [0, {length}) m, the section of {config.source}; got {start_m!r}")
         self.speed_kmh = speed_kmh
         self.speed_m_per_s = speed_kmh / 3.6
@@ -182,7 +200,14 @@ class Simulator:
         self.spacing_m = spacing_m
         self.start_x_m = float(start_m) - np.arange(n_pantographs) * (spacing_m if n_pantographs > 1 else 0.0)
         distance = length - self.start_x_m[0]
-        self.n_steps_total = int(math.floor(distance / (self.speed_m_per_s * dt_s) * (1 - 1e-12)))
+        with np.errstate(divide="ignore", over="ignore"):  # a speed that underflows to 0 m/s gives inf, refused below
+            steps = distance / np.float64(self.speed_m_per_s * dt_s) * (1 - 1e-12)
+        if not 1 <= steps < 2**63:  # the kernels count steps in int64
+            raise ValueError(
+                f"speed_kmh = {speed_kmh}, dt_s = {dt_s} and start_m = {start_m} give a pass of {steps:.3g} time steps over the "
+                f"{distance:g} m to the section's end; it must hold at least one (and fewer than 2**63)"
+            )
+        self.n_steps_total = int(math.floor(steps))
         self.record = record
         self._contact_height_m, self._contact_slope = self._static_contact_geometry(height_irregularity)
         self._setup_arrays()

@@ -22,6 +22,8 @@ __all__ = [
     "BenchRow",
     "bench_model",
     "bench_env",
+    "bench_vector_env",
+    "soak_vector_env",
 ]
 
 # (catenary, pantograph, speed in km/h): the validation cases and the modern benchmark.
@@ -261,4 +263,135 @@ def bench_vector_env(
         "episodes": episodes,
         "steps_per_episode": steps,
         "steps_per_s": {"min": min(rates), "median": pystats.median(rates), "max": max(rates)},
+    }
+
+
+def _rss_mb() -> tuple[float, float]:
+    """(resident set size now, its peak) of this process in MB: /proc/self/status on Linux; elsewhere
+    ``resource``'s peak stands for both (it never falls, so it shows growth, not release)."""
+    try:
+        with open("/proc/self/status") as f:
+            fields = dict(line.split(":", 1) for line in f if ":" in line)
+        return int(fields["VmRSS"].split()[0]) / 1024.0, int(fields["VmHWM"].split()[0]) / 1024.0
+    except (OSError, KeyError, ValueError):
+        import resource
+        import sys
+
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / (1024.0 * 1024.0 if sys.platform == "darwin" else 1024.0)
+        return peak, peak
+
+
+def soak_vector_env(
+    env_id: str = "pantogym/Pantograph-v1",
+    num_envs: int = 8,
+    *,
+    episodes: int = 50,
+    samples: int = 10,
+    threads: bool = True,
+    trace_python: bool = True,
+    seed: int = 0,
+    **kwargs,
+) -> dict:
+    """Soak the native vector env: ``episodes`` whole episodes per copy with next-step autoreset and
+    uniform random actions, measuring memory as it goes.
+
+    One warm-up episode per copy first (numba load, first allocations); the baseline is taken after
+    it. About ``samples`` times during the soak (and at its end), after a garbage collection: the
+    process's resident set size (RSS, from ``/proc/self/status``) and, with ``trace_python``, the
+    Python-side allocations ``tracemalloc`` traces (numpy arrays included); tracing every allocation
+    slows the env about 2.5 times (8 copies on 2 cores: 5 700 against 14 500 env steps/s), so
+    ``trace_python=False`` gives the speed, RSS alone and NaN for the traced figures. The report's
+    ``*_growth_mb`` are end minus baseline; ``rss_slope_mb_per_100_episodes`` is a least-squares
+    fit over the samples; ``top_growth`` the source lines whose traced memory grew most.
+    ``steps_per_s`` counts aggregated env steps (every copy, autoreset steps included).
+    """
+    import gc
+    import tracemalloc
+
+    import gymnasium as gym
+    import numba
+    import numpy as np
+
+    if episodes < 1 or samples < 1:
+        raise ValueError(f"episodes and samples must be >= 1, got {episodes} and {samples}")
+    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", threads=threads, **kwargs)
+    template = env.unwrapped.template
+    steps_per_episode = template.simulator.n_steps_total // template.substeps
+    rng = np.random.default_rng(seed)
+    shape = env.action_space.shape
+    ended = np.zeros(num_envs, dtype=np.int64)  # episodes each copy has finished
+    env.reset(seed=seed)
+
+    def run_until(done: int) -> int:
+        """Step until every copy has finished ``done`` episodes; returns the vector steps taken."""
+        n = 0
+        while ended.min() < done:
+            _, _, terminated, truncated, _ = env.step(rng.uniform(-1.0, 1.0, shape).astype(np.float32))
+            ended[:] += terminated | truncated
+            n += 1
+        return n
+
+    run_until(1)  # warm-up
+    gc.collect()
+    if trace_python:
+        tracemalloc.start()
+        start_snapshot = tracemalloc.take_snapshot()
+    rss_start, _ = _rss_mb()
+    traced_start = tracemalloc.get_traced_memory()[0] / 2**20 if trace_python else float("nan")
+    rows = []
+    vector_steps, t0 = 0, time.perf_counter()
+    marks = sorted({round(episodes * (k + 1) / samples) for k in range(samples)} - {0})
+    for mark in marks:
+        t_mark = time.perf_counter()
+        n = run_until(1 + mark)
+        wall = time.perf_counter() - t_mark
+        vector_steps += n
+        gc.collect()
+        rss, _ = _rss_mb()
+        rows.append(
+            {
+                "episodes": mark,
+                "env_steps": vector_steps * num_envs,
+                "wall_s": time.perf_counter() - t0,
+                "steps_per_s": n * num_envs / wall,
+                "rss_mb": rss,
+                "traced_mb": tracemalloc.get_traced_memory()[0] / 2**20 if trace_python else float("nan"),
+            }
+        )
+    duration = time.perf_counter() - t0
+    rss_end, rss_peak = _rss_mb()
+    top_growth: list[dict] = []
+    traced_peak = float("nan")
+    if trace_python:
+        traced_peak = tracemalloc.get_traced_memory()[1] / 2**20
+        ignore = [tracemalloc.Filter(False, tracemalloc.__file__), tracemalloc.Filter(False, "<frozen importlib._bootstrap*>")]
+        growth = tracemalloc.take_snapshot().filter_traces(ignore).compare_to(start_snapshot.filter_traces(ignore), "lineno")
+        top_growth = [{"where": str(g.traceback), "kib": g.size_diff / 1024.0, "count": g.count_diff} for g in growth[:5]]
+        tracemalloc.stop()
+    env.close()
+    episodes_axis = np.array([r["episodes"] for r in rows], dtype=float)
+    rss_axis = np.array([r["rss_mb"] for r in rows])
+    slope = float(np.polyfit(episodes_axis, rss_axis, 1)[0]) * 100.0 if len(rows) > 1 else float("nan")
+    return {
+        "env_id": env_id,
+        "kwargs": kwargs,
+        "num_envs": num_envs,
+        "threads": numba.get_num_threads() if threads and num_envs > 1 else 1,
+        "episodes_per_copy": episodes,
+        "steps_per_episode": steps_per_episode,
+        "env_steps": vector_steps * num_envs,
+        "duration_s": duration,
+        "steps_per_s": vector_steps * num_envs / duration,
+        "trace_python": trace_python,
+        "rss_start_mb": rss_start,
+        "rss_end_mb": rss_end,
+        "rss_growth_mb": rss_end - rss_start,
+        "rss_peak_mb": rss_peak,
+        "rss_slope_mb_per_100_episodes": slope,
+        "traced_start_mb": traced_start,
+        "traced_end_mb": rows[-1]["traced_mb"],
+        "traced_growth_mb": rows[-1]["traced_mb"] - traced_start,
+        "traced_peak_mb": traced_peak,
+        "samples": rows,
+        "top_growth": top_growth,
     }

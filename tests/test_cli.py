@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import pytest
@@ -212,3 +213,41 @@ def test_configs_missing_user_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     assert all(e["source"] == "shipped" for entries in data["configs"].values() for e in entries)
     assert main(["configs"]) == 0
     assert "no such folder" in capsys.readouterr().out
+
+
+def test_a_name_is_looked_up_even_beside_a_folder_of_that_name(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # e.g. `pantogym compare --actuators head-fast --out head-fast` run twice: the name is still the config's
+    (tmp_path / REFERENCE).mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert main(["static", "--catenary", REFERENCE, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["catenary"] == REFERENCE
+
+
+def test_a_missing_optional_dependency_names_its_extra(monkeypatch, capsys):
+    import builtins
+
+    from pantogym.package_data import missing_extra
+
+    hint = missing_extra(ModuleNotFoundError("No module named 'control'", name="control"), "pantogym compare")
+    assert "pip install 'pantogym[control]'" in str(hint) and "pantogym compare" in str(hint)
+    assert missing_extra(ModuleNotFoundError("No module named 'numpyy'", name="numpyy"), "x") is None  # a real bug stays a bug
+    real_import = builtins.__import__
+
+    def without_control(name, *args, **kwargs):
+        if name == "control" or name.startswith("control."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", without_control)
+    needs_control = ("pantogym.comparison", "pantogym.controllers.pid", "pantogym.controllers.lqr", "pantogym.controllers.design",
+                     "pantogym.controllers.feedforward", "pantogym.controllers.residual")  # fmt: skip
+    for module in [m for m in sys.modules if m == "control" or m.startswith("control.") or m in needs_control]:
+        monkeypatch.delitem(sys.modules, module)  # imported anew (and failing) below; restored afterwards
+    import pantogym.controllers
+
+    with pytest.raises(ModuleNotFoundError, match=r"pantogym\[control\]"):
+        pantogym.controllers.PIDController  # noqa: B018
+    assert main(["compare", "--controllers", "pid", "--speeds", "300", "--no-dual", "--no-robustness", "--policies"]) == 2
+    assert "pip install 'pantogym[control]'" in capsys.readouterr().err

@@ -196,9 +196,14 @@ def test_height_irregularity_changes_the_contact_force():
 @pytest.mark.parametrize("env_id", sorted(ENV_IDS))
 def test_stable_baselines3_env_checker_passes_without_warnings(env_id):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")  # `make test` installs the rl extra
+    with warnings.catch_warnings(record=True) as made:
+        warnings.simplefilter("always")
+        env = gym.make(env_id).unwrapped
+    # the only warning of making one: Gymnasium points a v0 id to its newer version
+    assert [str(w.message) for w in made if "out of date" not in str(w.message) or not env_id.endswith("-v0")] == []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sb3_checker.check_env(gym.make(env_id).unwrapped, warn=True)
+        sb3_checker.check_env(env, warn=True)
     assert not [str(w.message) for w in caught]
 
 
@@ -261,3 +266,25 @@ def test_the_v0_ids_keep_the_uncharged_reward_and_v1_charges():
         for name in ("Pantograph", "PantographRandomized", "DualPantograph"):
             env = gym.make(f"pantogym/{name}-{version}").unwrapped
             assert env._batch.charge_termination is charge, (name, version)
+
+
+def test_a_pass_terminated_before_the_evaluation_section_reports_no_section_statistics():
+    env = _weak_pantograph_env(failure_height_m=1e-3)  # the head moves 1 mm within the run-in: terminated there
+    env.reset(seed=0)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(np.array([-1.0], dtype=np.float32))
+    assert terminated
+    (statistics,) = info["statistics"]
+    assert set(statistics) == {"rms_actuator_n"} and statistics["rms_actuator_n"] > 0.0
+    pytest.importorskip("control")  # pantogym.comparison designs controllers with python-control
+    from pantogym.comparison import run_episode
+    from pantogym.controllers.base import Controller
+    from pantogym.simulator import SimulationError
+
+    class PullDown(Controller):
+        def __call__(self, obs):
+            return np.full(self.plant.n_controlled, -1.0, dtype=np.float32)
+
+    with pytest.raises(SimulationError, match="before pantograph 0 reached the evaluation section"):
+        run_episode(env, PullDown, 0)

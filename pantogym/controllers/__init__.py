@@ -8,6 +8,7 @@ ones need python-control (the ``control`` extra), :class:`SB3Policy` needs stabl
 
 from importlib import import_module
 
+from ..package_data import missing_extra
 from .base import Controller, Measurements, PassiveController, PlantInfo
 
 _LAZY = {
@@ -21,5 +22,9 @@ __all__ = ["Controller", "Measurements", "PassiveController", "PlantInfo", *_LAZ
 
 def __getattr__(name: str):
     if name in _LAZY:
-        return getattr(import_module(f".{_LAZY[name]}", __name__), name)
+        try:
+            module = import_module(f".{_LAZY[name]}", __name__)
+        except ModuleNotFoundError as exc:
+            raise (missing_extra(exc, f"pantogym.controllers.{name}") or exc) from exc
+        return getattr(module, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -18,7 +18,7 @@ from numba.typed import List
 from ..config import ActuatorConfig
 from ..kernels import control
 from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK
-from ..metrics import MEASUREMENT_BAND_HZ
+from ..metrics import MEASUREMENT_BAND_HZ, samples_in_section
 from ..simulator import SimulationError, Simulator
 
 __all__ = [
@@ -217,11 +217,10 @@ class ControlBatch:
         steps_left = steps_left - self.substeps * active  # the kernel moved the active copies on
         truncated = active & (steps_left < self.substeps) & ~terminated
         step_reward = terms[:, 0] + terms[:, 1] + terms[:, 2]
-        if self.charge_termination:  # the control steps the pass still had, each at the charge
+        terms[:, 3] = 0.0  # the kernel's failure flag becomes the termination term
+        if self.charge_termination and terminated.any():  # the control steps the pass still had, each at the charge
             charge = termination_charge_per_step(step_reward, self.loss_weight, self.effort_weight) * (steps_left // self.substeps)
-            terms[:, 3] = np.where(terminated, charge, 0.0)
-        else:
-            terms[:, 3] = 0.0
+            terms[terminated, 3] = charge[terminated]
         reward = np.where(active, step_reward + terms[:, 3], 0.0)
         return StepReport(obs, reward, terms, terminated, truncated, forces[:, 0], forces[:, 1])
 
@@ -241,10 +240,16 @@ class ControlBatch:
         return self.simulators[i].contact_force_n
 
     def episode_statistics(self, i: int) -> list[dict[str, float]]:
-        """EN 50318/50367 statistics of copy ``i``'s pass so far per pantograph, with its RMS actuator force."""
+        """EN 50318/50367 statistics of copy ``i``'s pass so far per pantograph, with its RMS actuator
+        force. A pantograph whose record holds fewer than two samples of the evaluation section (a
+        pass terminated before it) has its RMS actuator force alone: there is nothing to evaluate."""
         sim = self.simulators[i]
-        stats = sim.result().statistics()
+        result = sim.result()
         effort_sq = self._env_states[i][5]
-        for p, s in enumerate(stats):
+        stats = []
+        for p in range(result.n_pantographs):
+            covered = samples_in_section(result.position_m[p], result.evaluation_range_m) >= 2
+            s = result.pantograph_statistics(p) if covered else {}
             s["rms_actuator_n"] = float(np.sqrt(effort_sq[p] / max(sim.step_index, 1)))
+            stats.append(s)
         return stats

@@ -28,7 +28,7 @@ def check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
         raise ValueError(f"action must be an array of real numbers of shape {shape}, got {actions!r}") from exc
     # Only numbers: a cast to float would parse strings, turn bools into 1.0 and drop imaginary parts.
     if array.dtype.kind not in "fiu":
-        raise ValueError(f"action must hold real numbers (like the float32 action space), got {type(actions).__name__} of dtype {array.dtype}")
+        raise ValueError(f"action must hold real numbers (as the float32 action space), got {type(actions).__name__} of {array.dtype}")
     actions = array.astype(float)
     if actions.shape != shape:
         actions = actions.reshape(-1) if actions.size == int(np.prod(shape)) and len(shape) == 1 else actions
@@ -51,7 +51,7 @@ class PantographEnv(gym.Env):
 
     ``Box(-1, 1, (n_controlled,), float32)``: the actuator command of each controlled pantograph as a
     fraction of the actuator's force limit (default +/-100 N). Actions outside [-1, 1] are clipped;
-    NaN or infinite actions raise ``ValueError``. The actuator (default ``configs/actuator/
+    NaN or infinite actions raise ``ValueError``. The actuator (default ``pantogym/configs/actuator/
     frame-20ms.toml``) follows the command with a first-order lag (20 ms), a rate limit (5 kN/s) and
     an optional transport delay; its force acts on the pantograph mass the pantograph config names
     (the frame), or on the head for an actuator config with ``applied_to = "head"``.
@@ -109,8 +109,9 @@ class PantographEnv(gym.Env):
     around the contact wire's design height: the pantograph has left the wire, and the model no
     longer describes it. At the end,
     ``info["statistics"]`` holds, per pantograph, the EN 50318/50367 statistics of the pass from
-    :mod:`pantogym.metrics` (the numbers ``pantogym simulate`` prints) and its RMS actuator force
-    (``rms_actuator_n``).
+    :mod:`pantogym.metrics` (the numbers ``pantogym simulate`` prints; of the part of the
+    evaluation section the pass covered) and its RMS actuator force (``rms_actuator_n``); a
+    pantograph whose pass terminated before the evaluation section has ``rms_actuator_n`` alone.
 
     ## Rendering
 
