@@ -367,6 +367,20 @@ def test_actions_the_search_found_are_refused(action):
         env.step(action)
 
 
+def _step_or_refusal(env, action, shape):
+    """``env.step(action)``'s result, checked finite and inside the observation space, or None when
+    the action was refused: then it must have been malformed, and the error must say so."""
+    try:
+        step = env.step(action)
+    except ValueError as exc:
+        assert not _well_formed(action, shape), f"a well-formed action was refused: {exc}"
+        _assert_clear_action_error(exc)
+        return None
+    assert not _not_numbers(action), f"{action!r} was taken as an action"
+    _assert_valid_step(env.observation_space, step[0], step[1])
+    return step
+
+
 def test_any_action_is_refused_clearly_or_gives_a_finite_step():
     env = PantographEnv(**SHORT)
     env.reset(seed=0)
@@ -377,15 +391,9 @@ def test_any_action_is_refused_clearly_or_gives_a_finite_step():
     def check(action):
         if env.simulator.steps_left < 2 * env.substeps:  # keep within the pass
             env.reset(seed=0)
-        try:
-            obs, reward, terminated, truncated, _ = env.step(action)
-        except ValueError as exc:
-            assert not _well_formed(action, shape), f"a well-formed action was refused: {exc}"
-            _assert_clear_action_error(exc)
-            return
-        assert not _not_numbers(action), f"{action!r} was taken as an action"
-        _assert_valid_step(env.observation_space, obs, reward)
-        assert isinstance(reward, float)
+        step = _step_or_refusal(env, action, shape)
+        if step is not None:
+            assert isinstance(step[1], float)
 
     check()
 
@@ -399,15 +407,10 @@ def test_any_action_batch_is_refused_clearly_or_gives_a_finite_step_of_the_nativ
     @given(_actions(shape))
     def check(action):
         # steps past the end of a pass reset that copy (next-step autoreset), so no reset here
-        try:
-            obs, reward, terminated, truncated, _ = env.step(action)
-        except ValueError as exc:
-            assert not _well_formed(action, shape), f"a well-formed action was refused: {exc}"
-            _assert_clear_action_error(exc)
-            return
-        assert not _not_numbers(action), f"{action!r} was taken as an action"
-        _assert_valid_step(env.observation_space, obs, reward)
-        assert reward.shape == (2,) and terminated.shape == truncated.shape == (2,)
+        step = _step_or_refusal(env, action, shape)
+        if step is not None:
+            _, reward, terminated, truncated, _ = step
+            assert reward.shape == (2,) and terminated.shape == truncated.shape == (2,)
 
     check()
     env.close()
