@@ -132,6 +132,17 @@ def _cmd_static(args: argparse.Namespace) -> int:
     return 0
 
 
+# the tags a config's comments give its values (shared/reference/validation-data.md): [S] a standard,
+# a seed paper or another paper, [T] third-party, [A] an assumption made here, [C] computed
+PROVENANCE_TAGS = ("S", "T", "A", "C")
+
+
+def _provenance_tags(path: Path) -> dict[str, int]:
+    """How many of the config file's comments carry each provenance tag."""
+    comments = [line.split("#", 1)[1] for line in path.read_text(errors="replace").splitlines() if "#" in line]
+    return {tag: sum(c.count(f"[{tag}]") for c in comments) for tag in PROVENANCE_TAGS}
+
+
 def _config_listing(kinds: list[str]) -> dict:
     """Every named config of ``kinds`` in the folders searched, in their order: the one a name loads
     first, and the paths of those it shadows; with its description, or the error that stops it loading."""
@@ -153,7 +164,8 @@ def _config_listing(kinds: list[str]) -> dict:
                 if path.stem in found:
                     found[path.stem]["shadows"].append({"source": folder["source"], "path": str(path)})
                     continue
-                entry = {"name": path.stem, "source": folder["source"], "path": str(path), "description": "", "shadows": []}
+                entry = {"name": path.stem, "source": folder["source"], "path": str(path), "description": "", "shadows": [],
+                         "provenance": _provenance_tags(path)}  # fmt: skip
                 try:
                     entry["description"] = " ".join(loaders[kind](path).description.split())
                 except ConfigError as exc:
@@ -178,9 +190,11 @@ def _cmd_configs(args: argparse.Namespace) -> int:
         for e in entries:
             source = e["source"] + "".join(f" (shadows {s['source']})" for s in e["shadows"])
             description = f"INVALID: {e['error']}" if "error" in e else e["description"]
-            rows.append([e["name"], source, description, e["path"]])
+            tags = " ".join(f"{t}{n}" for t, n in e["provenance"].items() if n)
+            rows.append([e["name"], source, tags, description, e["path"]])
         print(f"\n{kind} configs")
-        print(_table(["name", "source", "description", "path"], rows) if rows else "  (none)")
+        print(_table(["name", "source", "tags", "description", "path"], rows) if rows else "  (none)")
+    print("\ntags: how many values each config's comments mark [S] standard or paper, [T] third-party, [A] assumed here, [C] computed")
     return 0
 
 

@@ -148,6 +148,8 @@ def test_configs_lists_every_shipped_config(monkeypatch: pytest.MonkeyPatch, cap
             assert e["source"] == "shipped" and e["shadows"] == [] and "error" not in e
             assert Path(e["path"]) == shipped_config_dir() / kind / f"{e['name']}.toml"
             assert e["description"] and "\n" not in e["description"]  # every shipped config says what it is, on one line
+            text = Path(e["path"]).read_text()  # the provenance counts are the file's own tags
+            assert e["provenance"] == {tag: text.count(f"[{tag}]") for tag in ("S", "T", "A", "C")} and sum(e["provenance"].values()) > 0
     assert {e["name"]: e["description"] for e in data["configs"]["catenary"]}[REFERENCE] == load_catenary(REFERENCE).description
     assert _configs_json(capsys, "--kind", "actuator")["configs"].keys() == {"actuator"}
 
