@@ -13,7 +13,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.signal
-from numba.typed import List
 
 from ..config import ActuatorConfig
 from ..kernels import control
@@ -163,8 +162,10 @@ class ControlBatch:
         if state_block == 2:
             self.observation_size += 2 * sim.kernel_arrays()[0][0].shape[0]
         self.sim_params = sim.kernel_arrays()[1]
-        self._copies = List()
-        self._env_states = []
+        # Python-side references to what the copies' typed list holds: a typed list indexed (or filled)
+        # from Python compiles its methods in every new process (about 2 s each; numba does not cache them)
+        self._copies = None
+        self._env_states, self._sim_states = [], []
         for s in self.simulators:
             if s.kernel is not sim.kernel or s.dt_s != sim.dt_s:
                 raise ValueError("the simulators of a batch must share their arguments")
@@ -174,7 +175,12 @@ class ControlBatch:
                 np.zeros((self.n_pantographs, self.reward_sos.shape[0], 2)), np.zeros(self.n_pantographs), np.zeros(self.n_pantographs),
             )  # fmt: skip
             self._env_states.append(env_state)
-            self._copies.append((env_state, state, work, records, diagnostics, self.sim_params, self.env_params))
+            self._sim_states.append(state)
+            copy = (env_state, state, work, records, diagnostics, self.sim_params, self.env_params)
+            if self._copies is None:
+                self._copies = control.new_copy_list(copy)
+            else:
+                control.append_copy(self._copies, copy)
         self._status = np.zeros(self.n_copies, dtype=np.int64)
 
     def reset_copy(self, i: int, noise_n: np.ndarray, *, restart_simulator: bool = True) -> np.ndarray:
@@ -192,7 +198,7 @@ class ControlBatch:
         sensor_state[:] = force
         effort_sq[:] = 0.0
         obs = np.zeros(self.observation_size, dtype=np.float32)
-        control.observe(self._env_states[i], self._copies[i][1], self.env_params, np.ascontiguousarray(noise_n, dtype=float), obs)
+        control.observe(self._env_states[i], self._sim_states[i], self.env_params, np.ascontiguousarray(noise_n, dtype=float), obs)
         return obs
 
     def step(self, actions: np.ndarray, noise_n: np.ndarray, *, threads: bool, active: np.ndarray | None = None) -> StepReport:

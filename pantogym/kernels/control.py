@@ -22,6 +22,7 @@ import math
 import numpy as np
 from numba import njit, prange
 from numba.extending import overload
+from numba.typed import List
 
 from .exact import advance_exact
 from .modal import advance_modal
@@ -198,3 +199,18 @@ def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, f
         for i in range(n):
             if active[i]:
                 status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copies[i], obs[i], terms[i], forces_out[i])
+
+
+@njit(cache=True)
+def new_copy_list(copy):
+    """A typed list holding ``copy`` (one copy's tuple, as above). Built in a cached kernel because
+    a typed list made and filled from Python compiles its methods anew in every process (about 2 s)."""
+    copies = List()
+    copies.append(copy)
+    return copies
+
+
+@njit(cache=True)
+def append_copy(copies, copy):
+    """Append one copy's tuple to a list made by :func:`new_copy_list` (cached, as that one)."""
+    copies.append(copy)
