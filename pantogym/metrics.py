@@ -23,7 +23,8 @@ __all__ = [
     "MEASUREMENT_BAND_HZ",
     "lowpass",
     "contact_statistics",
-    "samples_in_section",
+    "section_mask",
+    "MIN_STATISTICS_SAMPLES",
     "en50367_target_mean_force_n",
     "en50367_checks",
     "STATISTIC_KEYS",
@@ -47,10 +48,13 @@ def lowpass(signal: np.ndarray, dt_s: float, cutoff_hz: float = MEASUREMENT_BAND
     return scipy.signal.sosfiltfilt(sos, signal, axis=-1)
 
 
-def samples_in_section(position_m: np.ndarray, evaluation_range_m: tuple[float, float]) -> int:
-    """Samples of a record whose position (m) lies inside the evaluation section (start, end) in m."""
+MIN_STATISTICS_SAMPLES = 2  # samples a record needs inside the evaluation section for its statistics
+
+
+def section_mask(position_m: np.ndarray, evaluation_range_m: tuple[float, float]) -> np.ndarray:
+    """Which samples of a record lie inside the evaluation section: position (m) within (start, end) in m."""
     start, end = evaluation_range_m
-    return int(np.count_nonzero((position_m >= start) & (position_m <= end)))
+    return (position_m >= start) & (position_m <= end)
 
 
 def contact_statistics(
@@ -75,8 +79,8 @@ def contact_statistics(
     if not np.all(np.isfinite(force)):
         raise ValueError("contact-force record holds NaN or infinite values")
     start, end = evaluation_range_m
-    inside = (position_m >= start) & (position_m <= end)
-    if samples_in_section(position_m, evaluation_range_m) < 2:
+    inside = section_mask(position_m, evaluation_range_m)
+    if inside.sum() < MIN_STATISTICS_SAMPLES:
         raise ValueError(
             f"the record covers too little of the evaluation section [{start}, {end}] m "
             f"(positions {position_m.min() if len(position_m) else 'none'}..{position_m.max() if len(position_m) else 'none'} m)"
@@ -128,8 +132,7 @@ def band_shares(
     band (periodogram of the mean-free record; by Parseval the shares of all bands to Nyquist add
     to 1, so these add to 1 less the little the filter leaves above 20 Hz)."""
     filtered = lowpass(np.asarray(contact_force_n, dtype=float), dt_s)
-    start, end = evaluation_range_m
-    inside = (position_m >= start) & (position_m <= end)
+    inside = section_mask(position_m, evaluation_range_m)
     if inside.sum() < 16:
         count = int(inside.sum())
         raise ValueError(f"the record has {count} samples in the evaluation section {evaluation_range_m} m; too few for a spectrum")

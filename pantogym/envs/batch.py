@@ -17,7 +17,7 @@ import scipy.signal
 from ..config import ActuatorConfig
 from ..kernels import control
 from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK
-from ..metrics import MEASUREMENT_BAND_HZ, samples_in_section
+from ..metrics import MEASUREMENT_BAND_HZ, MIN_STATISTICS_SAMPLES, section_mask
 from ..simulator import SimulationError, Simulator
 
 __all__ = [
@@ -254,7 +254,7 @@ class ControlBatch:
         effort_sq = self._env_states[i][5]
         stats = []
         for p in range(result.n_pantographs):
-            covered = samples_in_section(result.position_m[p], result.evaluation_range_m) >= 2
+            covered = section_mask(result.position_m[p], result.evaluation_range_m).sum() >= MIN_STATISTICS_SAMPLES
             s = result.pantograph_statistics(p) if covered else {}
             s["rms_actuator_n"] = float(np.sqrt(effort_sq[p] / max(sim.step_index, 1)))
             stats.append(s)
