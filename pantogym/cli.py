@@ -1,4 +1,4 @@
-"""The ``pantogym`` command: validate, simulate, static, configs, convergence, agreement, compare, bench."""
+"""The ``pantogym`` command: validate, simulate, static, configs, convergence, agreement, compare, benchmark, bench."""
 
 from __future__ import annotations
 
@@ -303,6 +303,58 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_benchmark(args: argparse.Namespace) -> int:
+    from .benchmark import leaderboard as boards
+    from .benchmark.evaluation import CLASSICAL_METHODS, RL_METHODS
+    from .benchmark.runner import run_benchmark, ship_median, train_runs
+    from .benchmark.tasks import TASKS, resolve_tasks
+
+    if args.list:
+        for task in TASKS.values():
+            kwargs = ", ".join(f"{k}={v!r}" for k, v in task.env_kwargs.items())
+            print(f"{task.name}: {task.env_id}({kwargs}), pantograph {task.scored} scored, {len(task.evaluation_seeds)} episodes")
+            print(f"  {task.summary}")
+        return 0
+    tasks = [t.name for t in resolve_tasks(args.tasks)]
+    methods = args.methods or [*CLASSICAL_METHODS, *[m for m in RL_METHODS if m != "ppo-bus"]]
+
+    def progress(result: dict) -> None:
+        if "methods" in result:
+            print(f"  evaluated {', '.join(result['methods'])} on {result['task']} ({result['wall_s']:.0f} s)", file=sys.stderr, flush=True)
+        else:
+            print(f"  trained {result['method']} on {result['task']}, seed {result['seed']} ({result['training_wall_s']:.0f} s)",
+                  file=sys.stderr, flush=True)  # fmt: skip
+
+    if args.train:
+        to_train = [m for m in methods if m in RL_METHODS]
+        train_runs(to_train, tasks, args.train_seeds, runs_dir=args.runs_dir, total_timesteps=args.total_timesteps,
+                   workers=args.workers, progress=progress)  # fmt: skip
+    run_benchmark(methods, tasks, seeds=args.seeds, runs_dir=args.runs_dir, out=args.out, workers=args.workers, progress=progress)
+    board = boards.leaderboard(boards.load_results(args.out))
+    table = boards.leaderboard_markdown(board)
+    names = board["complete_methods"] or sorted({r["method"] for t in board["tasks"].values() for r in t["rows"]})
+    table += "\n### Probability of improvement\n\n" + boards.improvement_markdown(board, names)
+    with open(os.path.join(args.out, "leaderboard.json"), "w") as f:
+        json.dump(board, f, indent=1)
+    with open(os.path.join(args.out, "leaderboard.md"), "w") as f:
+        f.write(table)
+    if args.ship:
+        stored = boards.load_results(args.out)
+        for task in tasks:
+            for method in methods:
+                if method in RL_METHODS and method in stored.get(task, {}):
+                    print(f"  shipped {ship_median(stored[task][method])}", file=sys.stderr)
+    try:
+        from .plotting import plot_benchmark
+
+        paths = plot_benchmark(board, args.out)
+        print(f"wrote leaderboard.json, leaderboard.md, {', '.join(os.path.basename(p) for p in paths)} to {args.out}", file=sys.stderr)
+    except ImportError as exc:
+        print(f"no figures: {exc}", file=sys.stderr)
+    print(json.dumps(board, indent=1) if args.json else table)
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.soak:
         return _bench_soak(args)
@@ -495,6 +547,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="directory for comparison.json, comparison.md and the figures")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser(
+        "benchmark", help="the research benchmark: methods on fixed tasks, IQM scores with bootstrap intervals, leaderboards"
+    )
+    p.add_argument("--list", action="store_true", help="list the tasks and what makes each hard, and stop")
+    p.add_argument("--tasks", nargs="+", default=None, help="tasks (default: every task; see --list)")
+    p.add_argument(
+        "--methods", nargs="+", default=None,
+        help="classical controllers by name, RL methods (configs/agents/*.toml names: their runs in --runs-dir, or the shipped "
+        "<method>-<task> policy), policy directories, or module:factory (default: every classical and RL method)",
+    )  # fmt: skip
+    p.add_argument("--seeds", nargs="+", type=int, default=None, help="evaluation seeds instead of each task's own (not 0-99)")
+    p.add_argument("--train", action="store_true", help="first train the RL methods over --train-seeds (finished runs are kept)")
+    p.add_argument("--train-seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds with --train (default 0 1 2)")
+    p.add_argument("--total-timesteps", type=int, default=None, help="with --train: this budget instead of the tasks' (a short check)")
+    p.add_argument("--runs-dir", default="agents/runs/benchmark", help="where training runs are written and found")
+    p.add_argument("--out", default="agents/results/benchmark", help="results directory (runs/<task>/<method>.json, leaderboards, figures)")
+    p.add_argument("--ship", action="store_true", help="copy each RL method's median run to pantogym/policies/<method>-<task>")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: one per core)")
+    p.add_argument("--json", action="store_true", help="print the leaderboard as JSON")
+    p.set_defaults(func=_cmd_benchmark)
 
     p = sub.add_parser("bench", help="speed of every model on the EN 50318 case at 300 km/h")
     p.add_argument("--repeats", type=int, default=5, help="timed passes per row")

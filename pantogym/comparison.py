@@ -32,8 +32,8 @@ from .simulator import SimulationError
 
 __all__ = [
     "TRAINING_SEEDS", "EVALUATION_SEEDS", "CONTROLLERS", "EpisodeResult", "run_episode", "operating_point", "tune_pid",
-    "effective_bandwidth_hz", "CaseDesign", "design_case", "compare_case", "check_evaluation_seeds", "run_comparison", "markdown_tables",
-    "authority_markdown",
+    "effective_bandwidth_hz", "CaseDesign", "design_case", "compare_case", "check_evaluation_seeds", "map_jobs", "run_comparison",
+    "markdown_tables", "authority_markdown",
 ]  # fmt: skip
 
 TRAINING_SEEDS = tuple(range(0, 100))
@@ -353,7 +353,7 @@ def _row(results: Sequence[EpisodeResult], pantograph: int, passives: Sequence[E
 
 # env keywords of a policy's training that belong to the controller, not to the plant: a policy
 # runs with them (its sampling period and what it observes) on every plant of its case
-POLICY_INTERFACE_KWARGS = ("observation", "preview_m", "control_period_s")
+POLICY_INTERFACE_KWARGS = ("observation", "preview_m", "control_period_s", "train_bus")
 RANDOMIZED_ENV_ID = "pantogym/PantographRandomized-v1"
 RANDOMIZED_PLANT = "randomised"
 RANDOMIZED_DRAWS = ("speed_kmh", "sensor_noise_n")  # keywords the randomised env draws itself
@@ -475,6 +475,34 @@ def _run_job(job: tuple) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
     return label, case_rows, record
 
 
+def map_jobs(
+    function: Callable[[Any], Any], jobs: Sequence[Any], workers: int, *, progress: Callable[[Any], None] | None = None,
+    start_order: Sequence[int] | None = None,
+) -> list[Any]:  # fmt: skip
+    """``[function(job) for job in jobs]``, in ``workers`` processes when more than one (started in
+    ``start_order``: the longest first); ``progress`` is called with each result, in the jobs' order.
+    ``function`` must be a top-level function (worker processes import it)."""
+    if workers <= 1:
+        done = []
+        for job in jobs:
+            done.append(function(job))
+            if progress:
+                progress(done[-1])
+        return done
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn: numba's threading layer is not safe across fork
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        submitted = {i: pool.submit(function, jobs[i]) for i in (start_order if start_order is not None else range(len(jobs)))}
+        done = []
+        for i in range(len(jobs)):
+            done.append(submitted[i].result())
+            if progress:
+                progress(done[-1])
+    return done
+
+
 def check_evaluation_seeds(seeds: Sequence[int]) -> tuple[int, ...]:
     """A user's evaluation seeds as a tuple of ints: at least one, each a non-negative integer,
     no repeats, none of the ``TRAINING_SEEDS`` (the designs are tuned on those)."""
@@ -545,27 +573,9 @@ def run_comparison(
     if robustness:
         jobs.append(("pantogym/Pantograph-v1", "benchmark-2015", 320.0, actuators[0], ROBUSTNESS_VARIANTS, {}, randomized_seeds))
     jobs = [(*job[:6], controllers, seeds, trace_case, tuple(str(p) for p in policies), job[6]) for job in jobs]
-    if workers > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        # spawn: numba's threading layer is not safe across fork
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            # the longest case (the robustness block) starts first; the results keep the jobs' order
-            by_start = sorted(range(len(jobs)), key=lambda i: jobs[i][4] is None and not jobs[i][-1])
-            submitted = {i: pool.submit(_run_job, jobs[i]) for i in by_start}
-            futures = [submitted[i] for i in range(len(jobs))]
-            done = []
-            for future in futures:
-                done.append(future.result())
-                if progress:
-                    progress(done[-1][0])
-    else:
-        done = []
-        for job in jobs:
-            done.append(_run_job(job))
-            if progress:
-                progress(done[-1][0])
+    # the longest case (the robustness block) starts first; the results keep the jobs' order
+    first = sorted(range(len(jobs)), key=lambda i: jobs[i][4] is None and not jobs[i][-1])
+    done = map_jobs(_run_job, jobs, workers, progress=(lambda out: progress(out[0])) if progress else None, start_order=first)
     rows: list[dict[str, Any]] = []
     cases: dict[str, Any] = {}
     traces: dict[str, Any] = {}

@@ -251,3 +251,43 @@ def plot_realism(study: list[dict], path: str | os.PathLike[str]) -> str:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return str(path)
+
+
+def plot_benchmark(board: dict, out: str | os.PathLike[str]) -> list[str]:
+    """The benchmark's figures (rliable's two): each task's and the aggregate IQM with its 95 %
+    interval per method (``benchmark_intervals.png``), and per task the performance profile, the
+    share of episodes whose sigma change is at or below each threshold (``benchmark_profiles.png``).
+    ``board``: :func:`pantogym.benchmark.leaderboard.leaderboard`. Returns the paths."""
+    plt = _pyplot()
+    panels = [(task, entry["rows"]) for task, entry in board["tasks"].items()]
+    if board["aggregate"]:
+        panels.append(("aggregate", [{"method": m, **r} for m, r in board["aggregate"].items()]))
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.3 * len(panels), 0.35 * max(len(r) for _, r in panels) + 1.6), squeeze=False)
+    for ax, (title, rows) in zip(axes[0], panels):
+        rows = sorted(rows, key=lambda r: -r["iqm"])
+        y = np.arange(len(rows))
+        ax.errorbar([r["iqm"] for r in rows], y, xerr=[[r["iqm"] - r["low"] for r in rows], [r["high"] - r["iqm"] for r in rows]],
+                    fmt="o", ms=4, capsize=3)  # fmt: skip
+        ax.set_yticks(y, [r["method"] for r in rows], fontsize=8)
+        ax.axvline(0.0, color="0.5", lw=0.8)
+        ax.set(xlabel="IQM sigma change vs passive (%)", title=title)
+        ax.title.set_fontsize(9)
+    fig.tight_layout()
+    paths = [os.path.join(out, "benchmark_intervals.png")]
+    fig.savefig(paths[0], dpi=110)
+    plt.close(fig)
+    thresholds = np.asarray(board["profile_thresholds_pct"])
+    tasks = list(board["profiles"])
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.3 * len(tasks), 3.2), squeeze=False, sharey=True)
+    for ax, task in zip(axes[0], tasks):
+        for method, profile in board["profiles"][task].items():
+            ax.plot(thresholds, profile, lw=1.2, label=method)
+        ax.set(xlabel="sigma change threshold tau (%)", title=task)
+        ax.title.set_fontsize(9)
+    axes[0][0].set_ylabel("share of episodes with change <= tau")
+    axes[0][-1].legend(fontsize=6, loc="lower right")
+    fig.tight_layout()
+    paths.append(os.path.join(out, "benchmark_profiles.png"))
+    fig.savefig(paths[1], dpi=110)
+    plt.close(fig)
+    return paths

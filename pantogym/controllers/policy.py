@@ -6,6 +6,7 @@ action = policy(obs)
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import pickle
@@ -22,12 +23,29 @@ from .base import Controller, PlantInfo
 if TYPE_CHECKING:
     from .residual import BaseDesign
 
-__all__ = ["SB3Policy", "SHIPPED_POLICIES_DIR", "policy_directory"]
+__all__ = ["ALGORITHMS", "SB3Policy", "SHIPPED_POLICIES_DIR", "algorithm_class", "policy_directory"]
 
 # installed with the package; the source tree's agents/policies/ links here
 SHIPPED_POLICIES_DIR = package_path("policies")
 # beside a residual policy: its classical base (pantogym.controllers.residual, which needs python-control)
 BASE_FILE = "base.json"
+
+
+# algorithm name -> (module, class, policy): the recurrent one is sb3-contrib's (the benchmark extra)
+ALGORITHMS = {
+    "ppo": ("stable_baselines3", "PPO", "MlpPolicy"),
+    "sac": ("stable_baselines3", "SAC", "MlpPolicy"),
+    "td3": ("stable_baselines3", "TD3", "MlpPolicy"),
+    "recurrent-ppo": ("sb3_contrib", "RecurrentPPO", "MlpLstmPolicy"),
+}
+
+
+def algorithm_class(name: str) -> tuple[type, str]:
+    """The SB3 algorithm class of ``name`` (a key of ALGORITHMS) and the name of its policy class."""
+    if name not in ALGORITHMS:
+        raise ValueError(f"algorithm {name!r}: choose from {sorted(ALGORITHMS)}")
+    module, cls, policy = ALGORITHMS[name]
+    return getattr(importlib.import_module(module), cls), policy
 
 
 def policy_directory(name_or_directory: str | os.PathLike[str]) -> Path:
@@ -62,8 +80,10 @@ class SB3Policy(Controller):
         self.epsilon = epsilon
         self.base = base
         self._base_controller = base.build(plant) if base is not None else None
+        self._recurrent_state: Any = None  # an LSTM policy's hidden state (None: the episode's start)
 
     def reset(self) -> None:
+        self._recurrent_state = None
         if self._base_controller is not None:
             self._base_controller.reset()
 
@@ -72,12 +92,10 @@ class SB3Policy(Controller):
         """The policy ``agents/train.py`` wrote to ``directory`` (or the shipped policy of that name)
         for the env ``plant`` (or its :class:`PlantInfo`): the checkpoint with the best return on
         the held-out training-time seeds (``best_model.zip``), or with ``best=False`` the last one."""
-        import stable_baselines3
-
         plant = plant if isinstance(plant, PlantInfo) else PlantInfo.of(plant)
         directory = policy_directory(directory)
         config = json.loads((directory / "config.json").read_text())
-        algorithm = getattr(stable_baselines3, config["algo"].upper())
+        algorithm, _ = algorithm_class(config["algo"])
         prefix = "best_" if best and (directory / "best_model.zip").exists() else ""
         with warnings.catch_warnings():
             # an n-step SAC saved its replay-buffer class; loading for inference sets up no buffer
@@ -102,7 +120,13 @@ class SB3Policy(Controller):
         x = np.asarray(obs, dtype=np.float64)
         if self.obs_rms is not None:
             x = np.clip((x - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon), -self.clip_obs, self.clip_obs)
-        action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
+        if getattr(self.model.policy, "lstm_actor", None) is not None:
+            start = np.array([self._recurrent_state is None])
+            action, self._recurrent_state = self.model.predict(
+                x.astype(np.float32), state=self._recurrent_state, episode_start=start, deterministic=True
+            )
+        else:
+            action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
         action = np.clip(np.asarray(action, dtype=np.float32).reshape(-1), -1.0, 1.0)
         if self._base_controller is not None:  # as ResidualActionWrapper does in training
             action = np.clip(self._base_controller(obs) + self.base.scale * action, -1.0, 1.0).astype(np.float32)
