@@ -8,10 +8,10 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	# torch's CPU wheel first: a bare torch requirement would pull a multi-GB CUDA build
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e ".[plot,test,rl,control]"
+	$(BIN)/python -m pip install --quiet -e ".[plot,test,rl,control,benchmark]"
 	touch $@
 
-.PHONY: setup run test bench docs
+.PHONY: setup run test bench benchmark docs
 setup: $(BIN)/.installed
 
 run: setup
@@ -25,6 +25,11 @@ test: setup
 
 bench: setup
 	$(BIN)/pantogym bench
+
+# the research benchmark: train the RL methods over three seeds on every task (hours on two cores;
+# finished runs are kept), evaluate every method, write the leaderboards, ship each median run
+benchmark: setup
+	$(BIN)/pantogym benchmark --train --ship
 
 docs: setup
 	$(BIN)/python -m pip install --quiet -e ".[docs]"

@@ -38,7 +38,7 @@ __all__ = [
 
 TRAINING_SEEDS = tuple(range(0, 100))
 EVALUATION_SEEDS = tuple(range(1000, 1100))
-CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "feedforward", "pid+feedforward")
+CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "mpc", "mpc+preview", "feedforward", "pid+feedforward")
 # The PID tuning grid (kp in N/N, kd in s, derivative filter in s) [A: spans the gains at which the
 # loop on the design model stays well damped]; the integral gain is tried after it.
 PID_GRID = {"kp": (0.3, 0.6, 1.0), "kd_s": (0.04, 0.08, 0.16), "tf_s": (0.01, 0.02, 0.05)}
@@ -289,7 +289,7 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
                               "stiffness_variation": model.stiffness_variation(), "fallbacks": []}  # fmt: skip
     factories: dict[str, tuple[Callable[[PlantInfo], Controller], dict[str, Any]]] = {"passive": (PassiveController, {})}
     learned_coefficients: dict[str, np.ndarray] = {}
-    needs_op = {"lqr", "lqr-scheduled", "lqg"} & set(controllers)
+    needs_op = {"lqr", "lqr-scheduled", "lqg", "mpc", "mpc+preview"} & set(controllers)
     op = operating_point(make, training_seeds[0]) if needs_op else None
     gains = None
     if {"pid", "pid+feedforward"} & set(controllers):
@@ -304,9 +304,17 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
         "lqr-scheduled": lambda share: lambda p: ScheduledLQRController(p, model, op, share),
         "lqg": lambda share: lambda p: LQGController(p, model, op, harmonics, share),
     }
+    if {"mpc", "mpc+preview"} & set(controllers):
+        from .controllers.mpc import DEFAULT_PREVIEW_M, MPCController  # OSQP: the benchmark extra
+
+        linear["mpc"] = lambda share: lambda p: MPCController(p, model, op, harmonics, share)
+        linear["mpc+preview"] = lambda share: lambda p: MPCController(p, model, op, harmonics, share, preview=DEFAULT_PREVIEW_M)
+    interfaces = {"lqr": {"observation": "pantograph"}, "lqr-scheduled": {"observation": "pantograph"}}
+    if "mpc+preview" in linear:
+        interfaces["mpc+preview"] = {"preview_m": DEFAULT_PREVIEW_M}
     for name, build in linear.items():
         if name in controllers:
-            env_kwargs = {"observation": "pantograph"} if name.startswith("lqr") else {}
+            env_kwargs = interfaces.get(name, {})
             candidates = {share: build(share) for share in FORCE_SHARE_TRIALS}
             share, record[f"{name}_tuning"] = _pick(make, env_kwargs, candidates, training_seeds[:SELECTION_SEEDS])
             record[f"{name}_force_share"] = share

@@ -14,7 +14,7 @@ from .base import Controller, Measurements, PassiveController, PlantInfo
 _LAZY = {
     "DesignModel": "design", "design_model": "design", "SpanFeedforward": "feedforward", "learn_span_feedforward": "feedforward",
     "LQGController": "lqr", "LQRController": "lqr", "OperatingPoint": "lqr", "ScheduledLQRController": "lqr",
-    "PIDController": "pid", "PIDGains": "pid", "SB3Policy": "policy",
+    "PIDController": "pid", "PIDGains": "pid", "SB3Policy": "policy", "MPCController": "mpc",
 }  # fmt: skip
 
 __all__ = ["Controller", "Measurements", "PassiveController", "PlantInfo", *_LAZY]
