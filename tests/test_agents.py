@@ -25,7 +25,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_short_training_run_learns_and_the_policy_loads(tmp_path):
     out = tmp_path / "ppo"
-    cmd = [sys.executable, str(ROOT / "agents" / "train.py"), "--config", "ppo", "--task", "default", "--total-timesteps", "4096", "--eval-every", "4096", "--n-envs", "4", "--out", str(out)]  # fmt: skip
+    cmd = [sys.executable, str(ROOT / "agents" / "train.py"), "--config", "ppo", "--task", "default", "--total-timesteps", "4096",
+           "--eval-every", "4096", "--n-envs", "4", "--out", str(out)]  # fmt: skip
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
     with open(out / "learning_curve.csv") as fh:
