@@ -38,7 +38,7 @@ __all__ = [
 
 TRAINING_SEEDS = tuple(range(0, 100))
 EVALUATION_SEEDS = tuple(range(1000, 1100))
-CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "mpc", "mpc+preview", "feedforward", "pid+feedforward")
+CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "mpc", "mpc+preview", "hinf", "feedforward", "pid+feedforward")
 # The PID tuning grid (kp in N/N, kd in s, derivative filter in s) [A: spans the gains at which the
 # loop on the design model stays well damped]; the integral gain is tried after it.
 PID_GRID = {"kp": (0.3, 0.6, 1.0), "kd_s": (0.04, 0.08, 0.16), "tf_s": (0.01, 0.02, 0.05)}
@@ -289,7 +289,7 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
                               "stiffness_variation": model.stiffness_variation(), "fallbacks": []}  # fmt: skip
     factories: dict[str, tuple[Callable[[PlantInfo], Controller], dict[str, Any]]] = {"passive": (PassiveController, {})}
     learned_coefficients: dict[str, np.ndarray] = {}
-    needs_op = {"lqr", "lqr-scheduled", "lqg", "mpc", "mpc+preview"} & set(controllers)
+    needs_op = {"lqr", "lqr-scheduled", "lqg", "mpc", "mpc+preview", "hinf"} & set(controllers)
     op = operating_point(make, training_seeds[0]) if needs_op else None
     gains = None
     if {"pid", "pid+feedforward"} & set(controllers):
@@ -321,6 +321,15 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
             factories[name] = (build(share) if share is not None else PassiveController, env_kwargs)
             if share is None:
                 record["fallbacks"].append(name)
+    if "hinf" in controllers:
+        from .controllers.hinf import HInfinityController, hinf_candidates  # slycot: the benchmark extra
+
+        candidates = {label: (lambda p, w=w: HInfinityController(p, model, op, w)) for label, w in hinf_candidates().items()}
+        label, record["hinf_tuning"] = _pick(make, {}, candidates, training_seeds[:SELECTION_SEEDS])
+        record["hinf_weights"] = label
+        factories["hinf"] = (candidates[label] if label is not None else PassiveController, {})
+        if label is None:
+            record["fallbacks"].append("hinf")
     for name, feedback in (("feedforward", None), ("pid+feedforward", (lambda p: PIDController(p, gains)) if gains else None)):
         if name in controllers:
             learned, sigmas = learn_span_feedforward(make, model, training_seeds[SELECTION_SEEDS:], feedback=feedback)

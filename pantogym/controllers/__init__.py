@@ -15,6 +15,7 @@ _LAZY = {
     "DesignModel": "design", "design_model": "design", "SpanFeedforward": "feedforward", "learn_span_feedforward": "feedforward",
     "LQGController": "lqr", "LQRController": "lqr", "OperatingPoint": "lqr", "ScheduledLQRController": "lqr",
     "PIDController": "pid", "PIDGains": "pid", "SB3Policy": "policy", "MPCController": "mpc",
+    "HInfinityController": "hinf", "HInfWeights": "hinf",
 }  # fmt: skip
 
 __all__ = ["Controller", "Measurements", "PassiveController", "PlantInfo", *_LAZY]
