@@ -9,10 +9,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..envs.batch import OBSERVATION_PER_PANTOGRAPH
-from ..kernels.control import N_MEASURED
+from ..envs.batch import OBSERVATION_PER_PANTOGRAPH, TRAIN_BUS_MEASURED
+from ..kernels.control import N_MEASURED, N_TRAIN_BUS_MEASURED
 
-__all__ = ["Controller", "Measurements", "PassiveController", "PlantInfo", "pantograph_states"]
+__all__ = ["Controller", "Measurements", "PassiveController", "PlantInfo", "TrainBus", "pantograph_states"]
 
 
 @dataclass(frozen=True)
@@ -23,7 +23,7 @@ class PlantInfo:
     controlled: tuple[int, ...]  # indices of the controlled pantographs (0 leads)
     n_pantographs: int
     n_masses: int
-    block_size: int  # observation entries per controlled pantograph
+    block_sizes: tuple[int, ...]  # observation entries of each controlled pantograph's block, in the order of ``controlled``
     force_reference_n: float
     force_limit_n: float
     control_period_s: float
@@ -33,6 +33,28 @@ class PlantInfo:
     actuator: Any
     speed_kmh: float
     span_length_m: float
+    preview_m: tuple[float, ...] = ()  # the static preview's distances (m)
+    train_bus_ahead: tuple[int, ...] = ()  # per controlled pantograph, the one the train bus reads (-1: none); () when off
+    train_bus_preview_m: tuple[float, ...] = ()  # distances (m) of the train bus's recorded forces
+
+    @property
+    def block_size(self) -> int:
+        """Observation entries per controlled pantograph, where every block has the same size
+        (ValueError where they differ: the train bus with the leading pantograph controlled; use
+        ``block_sizes`` and ``block_offsets`` there)."""
+        if len(set(self.block_sizes)) != 1:
+            raise ValueError(f"the controlled pantographs' observation blocks differ in size {self.block_sizes}; use block_sizes")
+        return self.block_sizes[0]
+
+    @property
+    def block_offsets(self) -> tuple[int, ...]:
+        """Where each controlled pantograph's block starts in the observation."""
+        return tuple(int(o) for o in np.concatenate([[0], np.cumsum(self.block_sizes)[:-1]]))
+
+    @property
+    def measured_size(self) -> int:
+        """The controlled pantographs' blocks together: where a state block (``observation="pantograph"``) starts."""
+        return int(sum(self.block_sizes))
 
     @classmethod
     def of(cls, env: gym.Env) -> PlantInfo:
@@ -44,7 +66,7 @@ class PlantInfo:
             controlled=tuple(int(c) for c in base.controlled),
             n_pantographs=base.n_pantographs,
             n_masses=sim.pantograph.n_masses,
-            block_size=N_MEASURED + 2 * len(base.preview_m),
+            block_sizes=tuple(int(b) for b in base.block_sizes),
             force_reference_n=base.force_reference_n,
             force_limit_n=base.actuator_config.force_limit_n,
             control_period_s=base.control_period_s,
@@ -54,6 +76,9 @@ class PlantInfo:
             actuator=base.actuator_config,
             speed_kmh=sim.speed_kmh,
             span_length_m=float(np.median(np.diff(supports))),
+            preview_m=tuple(base.preview_m),
+            train_bus_ahead=base.train_bus_ahead if base.train_bus else (),
+            train_bus_preview_m=tuple(base.train_bus_preview_m),
         )
 
 
@@ -71,8 +96,9 @@ class Measurements:
 
     @classmethod
     def decode(cls, obs: np.ndarray, plant: PlantInfo) -> Measurements:
-        blocks = np.asarray(obs, dtype=float)[: plant.n_controlled * plant.block_size].reshape(plant.n_controlled, plant.block_size)
-        scaled = blocks[:, :N_MEASURED] * np.array([s for _, _, s in OBSERVATION_PER_PANTOGRAPH])
+        obs = np.asarray(obs, dtype=float)
+        blocks = np.stack([obs[o : o + N_MEASURED] for o in plant.block_offsets])
+        scaled = blocks * np.array([s for _, _, s in OBSERVATION_PER_PANTOGRAPH])
         phase = np.mod(np.arctan2(scaled[:, 7], scaled[:, 8]), 2.0 * math.pi)
         return cls(
             head_m=scaled[:, 0],
@@ -88,13 +114,73 @@ class Measurements:
 def pantograph_states(obs: np.ndarray, plant: PlantInfo) -> np.ndarray:
     """(n_controlled, 2 n_m) displacements (m) then velocities (m/s) of every mass of each
     controlled pantograph, from an observation with ``observation="pantograph"`` or ``"full"``."""
-    start = plant.n_controlled * plant.block_size
+    start = plant.measured_size
     masses = np.asarray(obs[start : start + 2 * plant.n_pantographs * plant.n_masses], dtype=float)
     if masses.size != 2 * plant.n_pantographs * plant.n_masses:
         raise ValueError("this controller needs the pantograph's whole state (env keyword observation='pantograph')")
     pairs = masses.reshape(plant.n_pantographs, plant.n_masses, 2)[list(plant.controlled)]
     scale_z, scale_v = OBSERVATION_PER_PANTOGRAPH[0][2], OBSERVATION_PER_PANTOGRAPH[1][2]
     return np.concatenate([pairs[:, :, 0] * scale_z, pairs[:, :, 1] * scale_v], axis=1)
+
+
+@dataclass(frozen=True)
+class TrainBus:
+    """The train bus's entries of the observation (env keyword ``train_bus=True``), in physical
+    units: one row per controlled pantograph, NaN in the rows of those with no pantograph ahead
+    (``has_leader`` False: the leading one). The "leader" of a row is the pantograph just ahead of it.
+
+    ``preview_force_n[:, b]`` is the contact force (N) the leader measured where it passed the point
+    ``preview_m[b]`` (m) ahead of this pantograph's contact point (F_ref where it has no record)."""
+
+    has_leader: np.ndarray  # (n_c,) bool
+    leader: np.ndarray  # (n_c,) the pantograph ahead, -1 where none
+    head_m: np.ndarray  # the leader's head displacement relative to its roof, m
+    head_velocity_m_per_s: np.ndarray
+    frame_m: np.ndarray
+    frame_velocity_m_per_s: np.ndarray
+    contact_force_n: np.ndarray  # the leader's measured contact force now, N
+    actuator_force_n: np.ndarray  # the leader's actuator force now, N (0 if it is not controlled)
+    preview_m: tuple[float, ...]  # distances ahead (m) of ``preview_force_n``'s columns
+    preview_force_n: np.ndarray  # (n_c, n_b), N
+
+    @classmethod
+    def decode(cls, obs: np.ndarray, plant: PlantInfo) -> TrainBus:
+        """The train-bus entries of ``obs``; ValueError if the env has no train bus."""
+        if not plant.train_bus_ahead:
+            raise ValueError("this observation has no train bus: make the env with train_bus=True (and at least two pantographs)")
+        obs = np.asarray(obs, dtype=float)
+        n_c, n_b = plant.n_controlled, len(plant.train_bus_preview_m)
+        now = np.full((n_c, N_TRAIN_BUS_MEASURED), np.nan)
+        preview = np.full((n_c, n_b), np.nan)
+        own = N_MEASURED + 2 * len(plant.preview_m)
+        for c, (offset, ahead) in enumerate(zip(plant.block_offsets, plant.train_bus_ahead)):
+            if ahead >= 0:
+                start = offset + own
+                now[c] = obs[start : start + N_TRAIN_BUS_MEASURED]
+                preview[c] = obs[start + N_TRAIN_BUS_MEASURED : start + N_TRAIN_BUS_MEASURED + n_b]
+        now = now * np.array([s for _, _, s in TRAIN_BUS_MEASURED])
+        leader = np.array(plant.train_bus_ahead, dtype=int)
+        return cls(
+            has_leader=leader >= 0,
+            leader=leader,
+            head_m=now[:, 0],
+            head_velocity_m_per_s=now[:, 1],
+            frame_m=now[:, 2],
+            frame_velocity_m_per_s=now[:, 3],
+            contact_force_n=now[:, 4] * plant.force_reference_n,
+            actuator_force_n=now[:, 5] * plant.force_limit_n,
+            preview_m=plant.train_bus_preview_m,
+            preview_force_n=preview * OBSERVATION_PER_PANTOGRAPH[4][2] * plant.force_reference_n,
+        )
+
+    def preview_force_at(self, lead_m: float) -> np.ndarray:
+        """(n_c,) the leader's recorded force (N) ``lead_m`` ahead, linear between the previewed
+        distances (ValueError outside them: the observation holds nothing beyond)."""
+        distances = np.asarray(self.preview_m, dtype=float)
+        if not len(distances) or not distances.min() <= lead_m <= distances.max():
+            raise ValueError(f"lead_m = {lead_m} m lies outside the train bus's preview distances {self.preview_m} m")
+        order = np.argsort(distances)
+        return np.array([np.interp(lead_m, distances[order], row[order]) for row in self.preview_force_n])
 
 
 class Controller:

@@ -22,7 +22,7 @@ from ..simulator import SimulationError, Simulator
 
 __all__ = [
     "ControlBatch", "StepReport", "draw_sensor_noise", "termination_charge_per_step", "OBSERVATION_PER_PANTOGRAPH", "FAILURE_HEIGHT_M",
-    "PREVIEW_ELASTICITY_STEP_M",
+    "PREVIEW_ELASTICITY_STEP_M", "TRAIN_BUS_MEASURED", "train_bus_ahead",
 ]  # fmt: skip
 
 # (name, unit, scale): observation entry = value / scale; one block per controlled pantograph.
@@ -37,6 +37,9 @@ OBSERVATION_PER_PANTOGRAPH = (
     ("sin(2 pi position in span)", "1", 1.0),
     ("cos(2 pi position in span)", "1", 1.0),
 )
+# The train bus's entries of the pantograph ahead now: the first six of OBSERVATION_PER_PANTOGRAPH
+# (its speed is the train's, and its span phase is not what the pantograph behind meets).
+TRAIN_BUS_MEASURED = OBSERVATION_PER_PANTOGRAPH[: control.N_TRAIN_BUS_MEASURED]
 FAILURE_HEIGHT_M = 0.5  # [A] head this far from the wire's design height: off the wire, outside the model
 PREVIEW_ELASTICITY_STEP_M = 0.5  # grid of the preview's elasticity table [A: droppers lie >= 4 m apart]
 
@@ -51,6 +54,15 @@ def termination_charge_per_step(step_reward: np.ndarray, loss_weight: float, eff
     that leaving the wire never pays more than staying on it to the end of the pass.
     """
     return np.minimum(step_reward, -(1.0 + loss_weight + effort_weight))
+
+
+def train_bus_ahead(controlled: np.ndarray, train_bus: bool) -> np.ndarray:
+    """Per controlled pantograph, the pantograph ahead of it whose measurements the train bus
+    brings (-1: none, the leader itself, or the bus is off). Pantograph 0 leads; the one just ahead
+    is read [A: of the pantographs ahead it passed the points last, so its record is the latest of
+    the wire there, and on a train of two it is the only one]."""
+    controlled = np.asarray(controlled, dtype=np.int64)
+    return np.where(controlled > 0, controlled - 1, -1) if train_bus else np.full(len(controlled), -1, dtype=np.int64)
 
 
 def draw_sensor_noise(rng: np.random.Generator, sigma_n: float, n_pantographs: int) -> np.ndarray:
@@ -92,6 +104,9 @@ class ControlBatch:
         sensor_bandwidth_hz, force_reference_n, loss_weight, effort_weight, filtered_reward,
             failure_height_m, charge_termination: as the environment's arguments of the same names.
         preview_m: distances ahead (m) at which the observation holds the static height and elasticity.
+        train_bus: extend the block of each controlled pantograph with one ahead of it by that one's
+            measurements now and its measured contact force recorded at ``train_bus_preview_m`` ahead.
+        train_bus_preview_m: distances ahead (m, each >= 0 and shorter than the spacing) of the train bus's recorded forces.
         state_block: what follows the measured block: 0 nothing, 1 every pantograph mass's state, 2 those and the catenary's.
     """
 
@@ -110,6 +125,8 @@ class ControlBatch:
         failure_height_m: float = FAILURE_HEIGHT_M,
         charge_termination: bool = True,
         preview_m: tuple[float, ...] = (),
+        train_bus: bool = False,
+        train_bus_preview_m: tuple[float, ...] = (),
         state_block: int = 0,
     ) -> None:
         self.simulators = list(simulators)
@@ -140,11 +157,21 @@ class ControlBatch:
         ints[control.P_FILTERED_REWARD] = int(filtered_reward)
         ints[control.P_STATE_BLOCK] = state_block
         self.preview_m = np.asarray(preview_m, dtype=float)
+        self.train_bus_ahead = train_bus_ahead(self.controlled, train_bus)
+        self.train_bus_preview_m = np.asarray(train_bus_preview_m if train_bus else (), dtype=float)
         self._shared_env_params = (self.controlled, floats, ints)
-        for a in self._shared_env_params:
+        self._bus_params = (self.train_bus_ahead, self.train_bus_preview_m)
+        for a in (*self._shared_env_params, *self._bus_params):
             a.flags.writeable = False
-        n_c, n_m = len(self.controlled), sim.pantograph.n_masses
-        self.observation_size = n_c * (control.N_MEASURED + 2 * len(self.preview_m))
+        n_m = sim.pantograph.n_masses
+        own = control.N_MEASURED + 2 * len(self.preview_m)
+        bus = control.N_TRAIN_BUS_MEASURED + len(self.train_bus_preview_m)
+        # observation entries of each controlled pantograph's block, in the order of ``controlled``
+        self.block_sizes = tuple(own + (bus if a >= 0 else 0) for a in self.train_bus_ahead)
+        self.observation_size = sum(self.block_sizes)
+        # The train bus records every observation of the pass (one per control period, and the reset's),
+        # preallocated: a step appends a row, never grows an array.
+        n_records = sim.n_steps_total // self.substeps + 1 if (self.train_bus_ahead >= 0).any() else 0
         if state_block >= 1:
             self.observation_size += 2 * self.n_pantographs * n_m
         if state_block == 2:
@@ -159,6 +186,7 @@ class ControlBatch:
             env_state = (
                 np.zeros(self.n_pantographs), np.zeros((self.delay_periods, self.n_pantographs)), np.zeros(1, dtype=np.int64),
                 np.zeros((self.n_pantographs, self.reward_sos.shape[0], 2)), np.zeros(self.n_pantographs), np.zeros(self.n_pantographs),
+                np.zeros(n_records), np.zeros((n_records, self.n_pantographs)), np.zeros(1, dtype=np.int64),
             )  # fmt: skip
             self._env_states.append(env_state)
             copy = self._copy_tuple(i)
@@ -173,7 +201,7 @@ class ControlBatch:
         Python-side references to them)."""
         sim = self.simulators[i]
         state, sim_params, work, records, diagnostics = sim.kernel_arrays()
-        env_params = (*self._shared_env_params, *self._plant_env_params(sim), self.reward_sos)
+        env_params = (*self._shared_env_params, *self._plant_env_params(sim), self.reward_sos, *self._bus_params)
         if i < len(self._sim_states):
             self._sim_states[i], self._env_params[i] = state, env_params
         else:
@@ -212,7 +240,7 @@ class ControlBatch:
         if restart_simulator:
             sim.reset()
         force = sim.contact_force_n
-        actuator_force, queue, queue_index, reward_state, sensor_state, effort_sq = self._env_states[i]
+        actuator_force, queue, queue_index, reward_state, sensor_state, effort_sq, _, _, bus_count = self._env_states[i]
         actuator_force[:] = 0.0
         queue[:] = 0.0
         queue_index[:] = 0
@@ -220,6 +248,7 @@ class ControlBatch:
         reward_state[...] = zi[None] * force[:, None, None]
         sensor_state[:] = force
         effort_sq[:] = 0.0
+        bus_count[:] = 0  # the train bus's record starts anew (observe writes the first row)
         obs = np.zeros(self.observation_size, dtype=np.float32)
         control.observe(self._env_states[i], self._sim_states[i], self._env_params[i], np.ascontiguousarray(noise_n, dtype=float), obs)
         return obs
@@ -254,7 +283,7 @@ class ControlBatch:
         return StepReport(obs, reward, terms, terminated, truncated, forces[:, 0], forces[:, 1])
 
     def env_state(self, i: int) -> tuple[np.ndarray, ...]:
-        """Copy ``i``'s actuator, sensor and reward-filter arrays (live; see pantogym.kernels.control)."""
+        """Copy ``i``'s actuator, sensor, reward-filter and train-bus arrays (live; see pantogym.kernels.control)."""
         return self._env_states[i]
 
     def steps_left(self, i: int) -> int:

@@ -14,11 +14,17 @@ from ..arguments import non_negative_number, positive_number
 from ..config import ActuatorConfig, CatenaryConfig, ConfigError, DisturbanceConfig, PantographConfig, load_actuator
 from ..disturbances import NOMINAL, disturbance_config
 from ..simulator import DEFAULT_DT_S, MODELS, Simulator
-from .batch import FAILURE_HEIGHT_M, OBSERVATION_PER_PANTOGRAPH, ControlBatch, draw_sensor_noise
+from .batch import FAILURE_HEIGHT_M, OBSERVATION_PER_PANTOGRAPH, ControlBatch, draw_sensor_noise, train_bus_ahead
 
-__all__ = ["PantographEnv", "OBSERVATION_PER_PANTOGRAPH", "OBSERVATION_MODES", "check_actions"]
+__all__ = ["PantographEnv", "OBSERVATION_PER_PANTOGRAPH", "OBSERVATION_MODES", "DEFAULT_TRAIN_BUS_PREVIEW_M", "check_actions"]
 
 OBSERVATION_MODES = ("measured", "pantograph", "full")  # what follows the measured block: nothing, masses, all
+# Where the train bus previews the force the pantograph ahead measured, m ahead of the contact point
+# [A: 0 m, the point under the pantograph; 2 m, about the distance the train runs in the actuator's
+# 20 ms lag at 320 km/h (1.8 m); 5 m, the wavelength of the 20 Hz band's top there (4.4 m) and about a
+# dropper interval; 10 m, beyond the pantograph's response time. A controller that keeps the farthest
+# entry of past steps has the whole record up to it.]
+DEFAULT_TRAIN_BUS_PREVIEW_M = (0.0, 2.0, 5.0, 10.0)
 
 
 def check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -93,6 +99,31 @@ class PantographEnv(gym.Env):
     | 10 + 2 v | preview ``v``: static elasticity there (every dropper taut) | mm/N | 1 |
 
     so ``9 + 2 len(preview_m)`` entries per controlled pantograph (``preview_m`` default: none).
+
+    With ``train_bus=True`` (the train bus joining the pantographs of one train; default off, which
+    leaves the observation as above) the block of each controlled pantograph that has a pantograph
+    ahead of it (index 0 leads; the one just ahead, ``p - 1``, is read) goes on with what that
+    pantograph's sensors send (``n = 9 + 2 len(preview_m)``):
+
+    | index | observation | unit | scale |
+    |---|---|---|---|
+    | n + 0 ... n + 5 | the pantograph ahead's entries 0-5 now (head and frame displacement and | | as 0-5 |
+    |   | velocity relative to its roof, its measured contact force / F_ref, its actuator force | | |
+    |   | / force limit), whether it is controlled or not | | |
+    | n + 6 + b | the contact force / F_ref the pantograph ahead measured (low-pass and noise as | 1 | 1 |
+    |   | entry 4) where it passed the point ``train_bus_preview_m[b]`` ahead of this contact | | |
+    |   | point: linear between its recorded observations; 1 (F_ref) where it has no record | | |
+    |   | (before the section's start, where the trailing pantograph waits) | | |
+
+    so ``n + 6 + len(train_bus_preview_m)`` entries (default distances
+    ``DEFAULT_TRAIN_BUS_PREVIEW_M`` = 0, 2, 5, 10 m). A pantograph with none ahead (the leading one
+    with ``controlled="all"``) keeps its ``n`` entries, so there the blocks differ in size
+    (``pantogym.controllers.PlantInfo.block_sizes``, ``pantogym.controllers.base.TrainBus.decode``).
+    The record is the copy's own, kept for the whole pass and started anew at ``reset``. The
+    trailing pantograph reaches a point ``spacing_m`` / speed (2.25 s at 200 m and 320 km/h) after
+    the leading one, on the same static line (stiffness, irregularity, dropper errors), so the
+    leading one's force there previews what it will meet.
+
     With ``observation="pantograph"`` every pantograph mass of every pantograph follows
     (displacement / 0.1 m, velocity / 1 m/s, relative to the roof, pairs in the pantograph config's
     order, pantograph by pantograph: state feedback). With ``observation="full"`` (for model-based research) the whole
@@ -142,11 +173,15 @@ class PantographEnv(gym.Env):
     ``control_period_s`` (default 5 ms), ``model`` (``"modal"`` default, or ``"exact"``),
     ``sensor_noise_n``, ``sensor_bandwidth_hz``, ``force_reference_n``, ``loss_weight``,
     ``effort_weight``, ``filtered_reward``, ``failure_height_m``, ``charge_termination``,
-    ``preview_m``, ``observation`` (``"measured"``, ``"pantograph"`` or ``"full"``), ``disturbances``
-    (see The World), ``render_mode``.
+    ``preview_m``, ``observation`` (``"measured"``, ``"pantograph"`` or ``"full"``), ``train_bus``
+    (True: the pantograph ahead's measurements, see Observation Space; ValueError with one
+    pantograph, which has none ahead) and ``train_bus_preview_m`` (distances in m, each >= 0 and
+    shorter than ``spacing_m``; only with ``train_bus=True``), ``disturbances`` (see The World),
+    ``render_mode``.
 
     ## Version History
 
+    * v1, later: the ``train_bus`` option (off by default: the observations are unchanged).
     * v1: the realistic world (see The World: a seed draws the line); the pantograph's observed
       displacements are relative to the roof; a terminated episode is charged for the rest of the
       pass (see Rewards), so that leaving the wire no longer ends the penalties early;
@@ -178,6 +213,8 @@ class PantographEnv(gym.Env):
         charge_termination: bool = True,
         preview_m: tuple[float, ...] | list[float] = (),
         observation: str = "measured",
+        train_bus: bool = False,
+        train_bus_preview_m: tuple[float, ...] | list[float] | None = None,
         disturbances: str | os.PathLike[str] | DisturbanceConfig | Mapping[str, bool] | None = NOMINAL,
         render_mode: str | None = None,
     ) -> None:
@@ -198,6 +235,17 @@ class PantographEnv(gym.Env):
         self.control_period_s = control_period_s
         self.sensor_noise_n = non_negative_number("sensor_noise_n", sensor_noise_n)
         self.preview_m = tuple(non_negative_number(f"preview_m[{i}]", d) for i, d in enumerate(preview_m))
+        if not isinstance(train_bus, (bool, np.bool_)):  # a string such as "no" would count as true
+            raise ValueError(f"train_bus must be True or False, got {train_bus!r}")
+        if not train_bus and train_bus_preview_m is not None:
+            raise ValueError("train_bus_preview_m is the train bus's: pass train_bus=True with it (or leave it out)")
+        self.train_bus = bool(train_bus)
+        bus_preview = DEFAULT_TRAIN_BUS_PREVIEW_M if train_bus_preview_m is None else train_bus_preview_m
+        if not isinstance(bus_preview, (tuple, list, np.ndarray)):
+            raise ValueError(f"train_bus_preview_m must be a sequence of distances in m, got {train_bus_preview_m!r}")
+        self.train_bus_preview_m = tuple(non_negative_number(f"train_bus_preview_m[{i}]", d) for i, d in enumerate(bus_preview))
+        if not self.train_bus:
+            self.train_bus_preview_m = ()
         self.observation_mode = observation
         self.sensor_bandwidth_hz = positive_number("sensor_bandwidth_hz", sensor_bandwidth_hz)
         self._batch_args = dict(
@@ -228,6 +276,12 @@ class PantographEnv(gym.Env):
             )
         self.n_pantographs = self._sim.n_pantographs
         self.controlled = np.arange(self.n_pantographs) if controlled == "all" else np.array([self.n_pantographs - 1])
+        if self.train_bus and self.n_pantographs == 1:  # refused, not ignored: the option could add nothing
+            raise ValueError("train_bus=True needs a pantograph ahead of a controlled one: n_pantographs must be at least 2, got 1")
+        for i, d in enumerate(self.train_bus_preview_m):  # beyond the pantograph ahead: it has not been there
+            if d >= self._sim.spacing_m:
+                raise ValueError(f"train_bus_preview_m[{i}] must be shorter than spacing_m = {self._sim.spacing_m} m, got {d}")
+        self._batch_args.update(train_bus=self.train_bus, train_bus_preview_m=self.train_bus_preview_m)
         self._batch = self._new_batch([self._sim])
         n_c = len(self.controlled)
         self.action_space = spaces.Box(-1.0, 1.0, (n_c,), np.float32)
@@ -262,6 +316,17 @@ class PantographEnv(gym.Env):
     def substeps(self) -> int:
         """Physics steps per control period."""
         return self._batch.substeps
+
+    @property
+    def block_sizes(self) -> tuple[int, ...]:
+        """Observation entries of each controlled pantograph's block, in the order of ``controlled``
+        (they differ only with ``train_bus`` and the leading pantograph controlled)."""
+        return self._batch.block_sizes
+
+    @property
+    def train_bus_ahead(self) -> tuple[int, ...]:
+        """Per controlled pantograph, the pantograph whose measurements the train bus brings (-1: none)."""
+        return tuple(int(a) for a in train_bus_ahead(self.controlled, self.train_bus))
 
     @property
     def force_reference_n(self) -> float:

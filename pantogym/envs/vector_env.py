@@ -30,7 +30,9 @@ class PantographVectorEnv(VectorEnv):
       them). Results do not depend on it.
 
     Step for step it returns what N single environments would, seeded ``seed + i`` (as
-    ``SyncVectorEnv``): each copy draws its sensor noise from its own generator. ``reset`` takes an
+    ``SyncVectorEnv``): each copy draws its sensor noise from its own generator, and with
+    ``train_bus=True`` keeps its own record of the leading pantograph's measurements (started anew
+    when that copy resets). ``reset`` takes an
     int seed, a list of seeds (None entries keep that copy's generator) and
     ``options={"reset_mask": mask}``. Infos are Gymnasium's vector infos (array per key with a
     ``_key`` mask). The randomised environment redraws its plant at every reset and has no native

@@ -8,7 +8,9 @@ the copies (or serially). Each copy is one tuple in a numba typed list (see
 
 ``env_state`` = (actuator force (n_p,), delay queue (n_delay, n_p), queue index (1,), reward
 filter state (n_p, n_sections, 2), sensor filter state (n_p,), sum of squared actuator forces
-(n_p,)); ``sim_state``, ``sim_work``, ``records`` and ``diagnostics`` are the simulator's own
+(n_p,), the train bus's record: time of each observation (n_record,) in s, every pantograph's
+measured contact force then (n_record, n_p) in N, and the number of records (1,); n_record = 0
+without the train bus); ``sim_state``, ``sim_work``, ``records`` and ``diagnostics`` are the simulator's own
 arrays (:meth:`pantogym.simulator.Simulator.kernel_arrays`), so the simulator object sees every
 step. The plant's parameters (``sim_params``) and the environment's (``env_params``) are each copy's
 own: in the realistic world every copy runs on its own drawn line, and a reset replaces its tuple
@@ -49,6 +51,7 @@ N_INT_PARAMS = 3
 # the simulator state's fixed slots (same in both kernels' argument lists)
 SIM_INT_STATE, SIM_Z, SIM_ZV, SIM_FORCE = 8, 9, 10, 12
 N_MEASURED = 9  # measured entries per controlled pantograph, before the preview
+N_TRAIN_BUS_MEASURED = 6  # the pantograph ahead's measured block now: its entries 0-5 (speed and span phase are not its own)
 
 
 def _advance(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics):  # pragma: no cover - typing stub
@@ -71,51 +74,118 @@ def _advance_overload(n_steps, forces, sim_state, sim_params, sim_work, out, dia
     return exact
 
 
+@njit(cache=True, inline="always")
+def _write_measured(obs, o, p, z, zv, head, frame, roof_z, roof_v, measured_force_n, actuator_force_n, floats, scales):
+    """Entries 0-5 of pantograph ``p``'s measured block at ``obs[o:]`` (one expression for the own
+    block and the train bus, so that the two agree bit for bit)."""
+    obs[o + 0] = (z[p, head] - roof_z) / scales[0]
+    obs[o + 1] = (zv[p, head] - roof_v) / scales[1]
+    obs[o + 2] = (z[p, frame] - roof_z) / scales[2]
+    obs[o + 3] = (zv[p, frame] - roof_v) / scales[3]
+    obs[o + 4] = measured_force_n / floats[P_FORCE_REFERENCE_N] / scales[4]
+    obs[o + 5] = actuator_force_n / floats[P_FORCE_LIMIT_N] / scales[5]
+
+
+@njit(cache=True)
+def _record_train_bus(env_state, time_s, noise_n):
+    """Append every pantograph's measured contact force (N) at ``time_s`` to the copy's train-bus
+    record (preallocated for the pass; nothing without the train bus)."""
+    sensor_state, times, forces, count = env_state[4], env_state[6], env_state[7], env_state[8]
+    k = count[0]
+    if times.shape[0] == 0:
+        return
+    if k > 0 and times[k - 1] >= time_s:  # observed again at the same time: the newer measurement stands
+        k -= 1
+    if k >= times.shape[0]:  # the pass holds no more observations than the record has rows
+        return
+    times[k] = time_s
+    for p in range(forces.shape[1]):
+        forces[k, p] = sensor_state[p] + noise_n[p]
+    count[0] = k + 1
+
+
+@njit(cache=True)
+def _recorded_force_at(env_state, start_x, speed, q, target_x, reference):
+    """Pantograph ``q``'s recorded measured contact force (N) where it passed ``target_x`` (m),
+    linear between its recorded positions; ``reference`` where it has no record (not there yet)."""
+    times, forces, count = env_state[6], env_state[7], env_state[8][0]
+    if count == 0:
+        return reference
+    first = start_x[q] + speed * times[0]
+    last = start_x[q] + speed * times[count - 1]
+    if target_x < first or target_x > last:
+        return reference
+    if count == 1 or target_x == last:
+        return forces[count - 1, q]
+    lo, hi = 0, count - 1  # x(lo) <= target < x(hi)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if start_x[q] + speed * times[mid] <= target_x:
+            lo = mid
+        else:
+            hi = mid
+    x_lo = start_x[q] + speed * times[lo]
+    x_hi = start_x[q] + speed * times[hi]
+    w = (target_x - x_lo) / (x_hi - x_lo)
+    return forces[lo, q] + w * (forces[hi, q] - forces[lo, q])
+
+
 @njit(cache=True)
 def observe(env_state, sim_state, env_params, noise_n, obs):
-    """Write one copy's observation into ``obs`` (float32; layout in pantogym.envs.pantograph_env).
+    """Write one copy's observation into ``obs`` (float32; layout in pantogym.envs.pantograph_env)
+    and add this observation's measured forces to the train bus's record.
 
     ``env_params`` = (controlled (n_c,), floats, ints, supports (n_s,), scales (9,), start_x (n_p,),
     preview distances (n_v,), table x (n_t,), table height (n_t,), table elasticity (n_t,), roof
     motion (n_steps + 1, n_p, 2) = (displacement m, velocity m/s) per physics step or no rows (the
-    pantograph displacements are observed relative to the roof), reward filter sections (n_sections, 6)).
+    pantograph displacements are observed relative to the roof), reward filter sections (n_sections, 6),
+    train bus: the pantograph ahead of each controlled one (n_c,) (-1: none, or the bus is off),
+    train bus preview distances (n_b,) in m).
     ``noise_n`` (n_p,) is the sensor noise drawn for this
     observation.
     """
-    controlled, floats, ints, supports, scales, start_x, preview, table_x, table_height, table_elasticity, roof, _ = env_params
-    actuator_force, _, _, _, sensor_state, _ = env_state
+    controlled, floats, ints, supports, scales, start_x, preview, table_x, table_height, table_elasticity, roof, _, ahead, bus_preview = (
+        env_params
+    )
+    actuator_force, sensor_state = env_state[0], env_state[4]
     z, zv = sim_state[SIM_Z], sim_state[SIM_ZV]
     head = z.shape[1] - 1
     frame = ints[P_FRAME_MASS]
     step = sim_state[SIM_INT_STATE][0]
     time_s = step * floats[P_DT_S]
+    _record_train_bus(env_state, time_s, noise_n)  # first: a preview at 0 m of a pantograph right behind reads it
     moving_roof = roof.shape[0] > 0
     speed = floats[P_SPEED_M_PER_S]
+    reference = floats[P_FORCE_REFERENCE_N]
     n_s = supports.shape[0]
-    block = N_MEASURED + 2 * preview.shape[0]
+    o = 0
     for c in range(controlled.shape[0]):
         p = controlled[c]
         x = start_x[p] + speed * time_s
         span = min(max(np.searchsorted(supports, x, side="right") - 1, 0), n_s - 2)
         phase = 2.0 * math.pi * (x - supports[span]) / (supports[span + 1] - supports[span])
-        o = c * block
         roof_z = roof[step, p, 0] if moving_roof else 0.0
         roof_v = roof[step, p, 1] if moving_roof else 0.0
-        obs[o + 0] = (z[p, head] - roof_z) / scales[0]
-        obs[o + 1] = (zv[p, head] - roof_v) / scales[1]
-        obs[o + 2] = (z[p, frame] - roof_z) / scales[2]
-        obs[o + 3] = (zv[p, frame] - roof_v) / scales[3]
-        obs[o + 4] = (sensor_state[p] + noise_n[p]) / floats[P_FORCE_REFERENCE_N] / scales[4]
-        obs[o + 5] = actuator_force[p] / floats[P_FORCE_LIMIT_N] / scales[5]
+        _write_measured(obs, o, p, z, zv, head, frame, roof_z, roof_v, sensor_state[p] + noise_n[p], actuator_force[p], floats, scales)
         obs[o + 6] = speed / scales[6]
         obs[o + 7] = math.sin(phase) / scales[7]
         obs[o + 8] = math.cos(phase) / scales[8]
         for v in range(preview.shape[0]):
-            ahead = x + preview[v]
-            obs[o + N_MEASURED + 2 * v] = np.interp(ahead, table_x, table_height) / scales[0]
-            obs[o + N_MEASURED + 2 * v + 1] = np.interp(ahead, table_x, table_elasticity)
+            ahead_x = x + preview[v]
+            obs[o + N_MEASURED + 2 * v] = np.interp(ahead_x, table_x, table_height) / scales[0]
+            obs[o + N_MEASURED + 2 * v + 1] = np.interp(ahead_x, table_x, table_elasticity)
+        o += N_MEASURED + 2 * preview.shape[0]
+        q = ahead[c]
+        if q >= 0:  # the train bus: the pantograph ahead's measurements now, then its record at the points ahead of p
+            roof_z = roof[step, q, 0] if moving_roof else 0.0
+            roof_v = roof[step, q, 1] if moving_roof else 0.0
+            _write_measured(obs, o, q, z, zv, head, frame, roof_z, roof_v, sensor_state[q] + noise_n[q], actuator_force[q], floats, scales)
+            o += N_TRAIN_BUS_MEASURED
+            for b in range(bus_preview.shape[0]):
+                force = _recorded_force_at(env_state, start_x, speed, q, x + bus_preview[b], reference)
+                obs[o + b] = force / reference / scales[4]
+            o += bus_preview.shape[0]
     if ints[P_STATE_BLOCK] >= 1:
-        o = controlled.shape[0] * block
         for p in range(z.shape[0]):
             roof_z = roof[step, p, 0] if moving_roof else 0.0
             roof_v = roof[step, p, 1] if moving_roof else 0.0
@@ -134,7 +204,7 @@ def observe(env_state, sim_state, env_params, noise_n, obs):
 @njit(cache=True)
 def _control_step_one(n_sub, action, noise_n, copy, obs, terms, forces_out):
     env_state, sim_state, sim_work, records, diagnostics, sim_params, env_params = copy
-    actuator_force, queue, queue_index, reward_state, sensor_state, effort_sq = env_state
+    actuator_force, queue, queue_index, reward_state, sensor_state, effort_sq = env_state[:6]
     controlled, floats, ints = env_params[0], env_params[1], env_params[2]
     n_p = actuator_force.shape[0]
     limit = floats[P_FORCE_LIMIT_N]
