@@ -316,7 +316,7 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
             print(f"  {task.summary}")
         return 0
     tasks = [t.name for t in resolve_tasks(args.tasks)]
-    methods = args.methods or [*CLASSICAL_METHODS, *[m for m in RL_METHODS if m != "ppo-bus"]]
+    methods = args.methods or [*CLASSICAL_METHODS, *RL_METHODS]
 
     def progress(result: dict) -> None:
         if "methods" in result:

@@ -31,14 +31,22 @@ from .metrics import FORCE_BANDS_HZ, band_shares
 from .simulator import SimulationError
 
 __all__ = [
-    "TRAINING_SEEDS", "EVALUATION_SEEDS", "CONTROLLERS", "EpisodeResult", "run_episode", "operating_point", "tune_pid",
+    "TRAINING_SEEDS", "EVALUATION_SEEDS", "CONTROLLERS", "DESIGNS", "EpisodeResult", "run_episode", "operating_point", "tune_pid",
     "effective_bandwidth_hz", "CaseDesign", "design_case", "compare_case", "check_evaluation_seeds", "map_jobs", "run_comparison",
     "markdown_tables", "authority_markdown",
 ]  # fmt: skip
 
 TRAINING_SEEDS = tuple(range(0, 100))
 EVALUATION_SEEDS = tuple(range(1000, 1100))
-CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "mpc", "mpc+preview", "hinf", "feedforward", "pid+feedforward")
+CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "feedforward", "pid+feedforward")  # the comparison's
+# every controller design_case designs: the comparison's and the benchmark's stronger ones (MPC and
+# H-infinity need the benchmark extra; leader-fir needs a pantograph ahead on the train bus)
+DESIGNS = (*CONTROLLERS, "mpc", "mpc+preview", "hinf", "leader-fir")
+# leader-fir: the train bus's farthest preview is the FIR's lead, and its taps reach that far behind
+# [A: the fit's best lead on training seeds 0-5 among 10, 20, 40 and 60 m was 40-60 m; 135 taps of
+# 0.44 m at 320 km/h span 60 m]
+LEADER_FIR_PREVIEW_M = (0.0, 2.0, 5.0, 10.0, 40.0)
+LEADER_FIR_TAPS = 135
 # The PID tuning grid (kp in N/N, kd in s, derivative filter in s) [A: spans the gains at which the
 # loop on the design model stays well damped]; the integral gain is tried after it.
 PID_GRID = {"kp": (0.3, 0.6, 1.0), "kd_s": (0.04, 0.08, 0.16), "tf_s": (0.01, 0.02, 0.05)}
@@ -330,6 +338,27 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
         factories["hinf"] = (candidates[label] if label is not None else PassiveController, {})
         if label is None:
             record["fallbacks"].append("hinf")
+    if "leader-fir" in controllers:
+        from .controllers.train_bus import LeaderFIRController, fit_leader_fir
+
+        bus = {"train_bus": True, "train_bus_preview_m": LEADER_FIR_PREVIEW_M}
+        probe = make(**bus) if plant.n_pantographs > 1 and min(plant.controlled) > 0 else None
+        taps = None
+        if probe is not None:
+            probe.close()
+            # fitted on the training seeds after the selection seeds, checked on those like the feedforward
+            taps, record["leader-fir_fit"] = fit_leader_fir(lambda: make(**bus), training_seeds[SELECTION_SEEDS : 2 * SELECTION_SEEDS],
+                                                             LEADER_FIR_TAPS)  # fmt: skip
+        if taps is not None:
+            factory = lambda p, t=taps: LeaderFIRController(p, t)  # noqa: E731
+            kept, record["leader-fir_check"] = _pick(make, bus, {"fitted": factory}, training_seeds[:SELECTION_SEEDS])
+            factories["leader-fir"] = (factory if kept else PassiveController, bus if kept else {})
+            record["leader-fir_taps"] = np.asarray(taps).tolist()
+        else:  # a single pantograph, the leader controlled, or no fit beat passive
+            kept = None
+            factories["leader-fir"] = (PassiveController, {})
+        if not kept:
+            record["fallbacks"].append("leader-fir")
     for name, feedback in (("feedforward", None), ("pid+feedforward", (lambda p: PIDController(p, gains)) if gains else None)):
         if name in controllers:
             learned, sigmas = learn_span_feedforward(make, model, training_seeds[SELECTION_SEEDS:], feedback=feedback)
@@ -370,7 +399,7 @@ def _row(results: Sequence[EpisodeResult], pantograph: int, passives: Sequence[E
 
 # env keywords of a policy's training that belong to the controller, not to the plant: a policy
 # runs with them (its sampling period and what it observes) on every plant of its case
-POLICY_INTERFACE_KWARGS = ("observation", "preview_m", "control_period_s", "train_bus")
+POLICY_INTERFACE_KWARGS = ("observation", "preview_m", "control_period_s", "train_bus", "train_bus_preview_m")
 RANDOMIZED_ENV_ID = "pantogym/PantographRandomized-v1"
 RANDOMIZED_PLANT = "randomised"
 RANDOMIZED_DRAWS = ("speed_kmh", "sensor_noise_n")  # keywords the randomised env draws itself
@@ -566,9 +595,9 @@ def run_comparison(
     user's ``seeds`` for every block (each row records its seeds). ``workers`` > 1 runs the cases
     in that many processes (the results do not depend on it). ``policies``: directories of trained
     policies (agents/train.py), each evaluated on the case it was trained on."""
-    unknown = sorted(set(controllers) - set(CONTROLLERS))
+    unknown = sorted(set(controllers) - set(DESIGNS))
     if unknown:
-        raise ValueError(f"unknown controllers {unknown}; choose from {list(CONTROLLERS)}")
+        raise ValueError(f"unknown controllers {unknown}; choose from {list(DESIGNS)}")
     for catenary in catenaries:
         if catenary not in PANTOGRAPH_OF:
             raise ValueError(f"catenary {catenary!r} has no evaluation pantograph; choose from {sorted(PANTOGRAPH_OF)}")

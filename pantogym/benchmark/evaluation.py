@@ -27,7 +27,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..comparison import CONTROLLERS, POLICY_INTERFACE_KWARGS, EpisodeResult, check_evaluation_seeds, design_case, run_episode
+from ..comparison import DESIGNS, POLICY_INTERFACE_KWARGS, EpisodeResult, check_evaluation_seeds, design_case, run_episode
 from ..controllers.base import Controller, PassiveController, PlantInfo
 from ..controllers.policy import SHIPPED_POLICIES_DIR, SB3Policy
 from ..package_data import package_path
@@ -35,7 +35,7 @@ from .tasks import Task, get_task
 
 __all__ = ["CLASSICAL_METHODS", "RL_METHODS", "MethodRun", "scores", "resolve_method", "evaluate", "paired_episodes", "RUNS_DIR"]
 
-CLASSICAL_METHODS = tuple(c for c in CONTROLLERS if c != "passive")
+CLASSICAL_METHODS = tuple(c for c in DESIGNS if c != "passive")
 # the RL methods: the method configs in pantogym/configs/agents/ (ppo, sac, td3, recurrent-ppo, ...)
 RL_METHODS = tuple(sorted(p.stem for p in (package_path("configs") / "agents").glob("*.toml")))
 RUNS_DIR = Path("agents/runs/benchmark")  # where `pantogym benchmark --train` writes its runs (not committed)

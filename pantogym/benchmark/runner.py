@@ -16,9 +16,10 @@ from .leaderboard import save_results
 from .statistics import interquartile_mean
 from .tasks import Task, resolve_tasks
 
-__all__ = ["DEFAULT_TRAINING_SEEDS", "train_runs", "run_benchmark", "median_run", "ship_median"]
+__all__ = ["DEFAULT_TRAINING_SEEDS", "TRAIN_BUS_METHODS", "train_runs", "run_benchmark", "median_run", "ship_median"]
 
 DEFAULT_TRAINING_SEEDS = (0, 1, 2)  # three runs per method and task: the protocol's least
+TRAIN_BUS_METHODS = ("leader-fir", "ppo-bus")  # they observe the pantograph ahead: only tasks scoring a trailing one
 
 
 def run_directory(runs_dir: str | Path, task: Task, method: str, seed: int) -> Path:
@@ -55,7 +56,7 @@ def train_runs(
         raise ValueError(f"training seeds must be non-negative integers, got {list(seeds)}")
     jobs = []
     for task in resolve_tasks(tasks):
-        for method in methods:
+        for method in [m for m in methods if task.scored > 0 or m not in TRAIN_BUS_METHODS]:
             for seed in seeds:
                 if not (run_directory(runs_dir, task, method, seed) / "summary.json").exists():
                     jobs.append((method, task.name, int(seed), str(runs_dir), total_timesteps))
@@ -79,10 +80,12 @@ def run_benchmark(
         raise ValueError("methods: give at least one method")
     jobs = []
     for task in resolve_tasks(tasks):
-        classical = [m for m in methods if m in CLASSICAL_METHODS]
+        # the train bus's methods need a pantograph ahead of the scored one: elsewhere they do not apply
+        applicable = [m for m in methods if task.scored > 0 or m not in TRAIN_BUS_METHODS]
+        classical = [m for m in applicable if m in CLASSICAL_METHODS]
         if classical:
             jobs.append((task.name, classical, seeds, str(runs_dir)))
-        jobs.extend((task.name, [m], seeds, str(runs_dir)) for m in methods if m not in CLASSICAL_METHODS)
+        jobs.extend((task.name, [m], seeds, str(runs_dir)) for m in applicable if m not in CLASSICAL_METHODS)
     # the designs take longest: their jobs start first
     first = sorted(range(len(jobs)), key=lambda i: not any(m in CLASSICAL_METHODS for m in jobs[i][1]))
     results = map_jobs(_evaluate_job, jobs, workers, progress=progress, start_order=first)
