@@ -21,6 +21,7 @@ nav:
   - The realistic world: world.md
   - Controllers and comparison: controllers.md
   - Reinforcement learning: rl.md
+  - The benchmark: benchmark.md
   - Performance: performance.md
   - Configs: configs.md
   - API reference: api.md

@@ -325,11 +325,12 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
             print(f"  trained {result['method']} on {result['task']}, seed {result['seed']} ({result['training_wall_s']:.0f} s)",
                   file=sys.stderr, flush=True)  # fmt: skip
 
-    if args.train:
+    if args.train and not args.report_only:
         to_train = [m for m in methods if m in RL_METHODS]
         train_runs(to_train, tasks, args.train_seeds, runs_dir=args.runs_dir, total_timesteps=args.total_timesteps,
                    workers=args.workers, progress=progress)  # fmt: skip
-    run_benchmark(methods, tasks, seeds=args.seeds, runs_dir=args.runs_dir, out=args.out, workers=args.workers, progress=progress)
+    if not args.report_only:
+        run_benchmark(methods, tasks, seeds=args.seeds, runs_dir=args.runs_dir, out=args.out, workers=args.workers, progress=progress)
     board = boards.leaderboard(boards.load_results(args.out))
     table = boards.leaderboard_markdown(board)
     names = board["complete_methods"] or sorted({r["method"] for t in board["tasks"].values() for r in t["rows"]})
@@ -565,6 +566,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs-dir", default="agents/runs/benchmark", help="where training runs are written and found")
     p.add_argument("--out", default="agents/results/benchmark", help="results directory (runs/<task>/<method>.json, leaderboards, figures)")
     p.add_argument("--ship", action="store_true", help="copy each RL method's median run to pantogym/policies/<method>-<task>")
+    p.add_argument("--report-only", action="store_true", help="evaluate nothing: rebuild the leaderboards and figures from --out")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: one per core)")
     p.add_argument("--json", action="store_true", help="print the leaderboard as JSON")
     p.set_defaults(func=_cmd_benchmark)
