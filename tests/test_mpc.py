@@ -77,9 +77,8 @@ def test_unconstrained_first_move_is_the_lqg_command(plant, model, harmonics, ze
         # the terminal cost is the Riccati solution: the plan is the LQR loop's, to round-off
         np.testing.assert_allclose(u[0], command, rtol=1e-10)
         np.testing.assert_allclose(u, loop, rtol=0.0, atol=1e-10 * abs(command))
-        # python-control's dlqr (the LQG's gain) solves the same Riccati equation to ~1e-8: its
-        # gain's entries are good to ~2e-6
-        assert abs(u[0] + lqg.gain[0] @ x) <= 5e-6 * np.abs(lqg.gain[0] * x).sum()
+        # the LQG's own gain, from the same Riccati solution: the same command to round-off
+        assert abs(u[0] + lqg.gain[0] @ x) <= 1e-10 * np.abs(lqg.gain[0] * x).sum()
         mpc.exact_unconstrained = False  # OSQP on the same QP: the same move to its tolerance
         np.testing.assert_allclose(mpc.plan(x)[0], command, rtol=1e-4, atol=1e-3)
         assert mpc.last_status == "solved"
@@ -95,9 +94,9 @@ def test_unconstrained_mpc_runs_the_lqg_filter_and_commands(plant, model, harmon
         obs[:5] = rng.normal(size=5) * np.array([1e-4, 1e-3, 1e-4, 1e-3, 2e-3])  # small deviations: no limit acts
         obs[6:9] = (plant.speed_kmh / 360.0, 0.0, 1.0)
         expected = lqg.force_command_n(obs)
-        scale = np.abs(lqg.gain[0] * lqg.estimate[0]).sum()  # the commands differ by the gains' (see above)
-        np.testing.assert_allclose(mpc.force_command_n(obs), expected, rtol=0.0, atol=5e-6 * scale + 1e-12)
-        np.testing.assert_allclose(mpc.estimate, lqg.estimate, rtol=1e-5, atol=1e-12)
+        scale = np.abs(lqg.gain[0] * lqg.estimate[0]).sum()
+        np.testing.assert_allclose(mpc.force_command_n(obs), expected, rtol=0.0, atol=1e-9 * scale + 1e-12)
+        np.testing.assert_allclose(mpc.estimate, lqg.estimate, rtol=1e-9, atol=1e-12)
     assert mpc.solve_times_s == [] and mpc.fallbacks == 0  # OSQP was never needed
 
 

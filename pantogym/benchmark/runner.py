@@ -64,8 +64,11 @@ def train_runs(
 
 
 def _evaluate_job(job: tuple) -> dict[str, Any]:
-    task_name, methods, seeds, runs_dir = job
-    return evaluate(task_name, methods, seeds=seeds, runs_dir=runs_dir)
+    task_name, methods, seeds, runs_dir, out = job
+    result = evaluate(task_name, methods, seeds=seeds, runs_dir=runs_dir)
+    if out is not None:  # stored as soon as it is done: a later job's failure loses nothing
+        save_results(result, out)
+    return result
 
 
 def run_benchmark(
@@ -74,7 +77,7 @@ def run_benchmark(
     progress: Callable[[dict[str, Any]], None] | None = None,
 ) -> list[dict[str, Any]]:  # fmt: skip
     """Evaluate ``methods`` on ``tasks`` (on each task's seeds, or ``seeds``); with ``out``, store
-    each (task, method) result under ``out/runs``. The classical methods of a task share one job
+    each (task, method) result under ``out/runs`` as its job finishes. The classical methods of a task share one job
     (one design); every other method is a job of its own."""
     if not methods:
         raise ValueError("methods: give at least one method")
@@ -84,15 +87,11 @@ def run_benchmark(
         applicable = [m for m in methods if task.scored > 0 or m not in TRAIN_BUS_METHODS]
         classical = [m for m in applicable if m in CLASSICAL_METHODS]
         if classical:
-            jobs.append((task.name, classical, seeds, str(runs_dir)))
-        jobs.extend((task.name, [m], seeds, str(runs_dir)) for m in applicable if m not in CLASSICAL_METHODS)
+            jobs.append((task.name, classical, seeds, str(runs_dir), out))
+        jobs.extend((task.name, [m], seeds, str(runs_dir), out) for m in applicable if m not in CLASSICAL_METHODS)
     # the designs take longest: their jobs start first
     first = sorted(range(len(jobs)), key=lambda i: not any(m in CLASSICAL_METHODS for m in jobs[i][1]))
-    results = map_jobs(_evaluate_job, jobs, workers, progress=progress, start_order=first)
-    if out is not None:
-        for result in results:
-            save_results(result, out)
-    return results
+    return map_jobs(_evaluate_job, jobs, workers, progress=progress, start_order=first)
 
 
 def median_run(stored: dict[str, Any]) -> dict[str, Any]:

@@ -28,6 +28,9 @@ DISTURBANCE_DAMPING_RATIO = 0.02
 DISTURBANCE_AMPLITUDE_M = 0.01
 MEASUREMENT_NOISE = {"contact_force": 2.0, "z_head": 1e-4, "v_head": 1e-3, "z_frame": 1e-4, "v_frame": 1e-3, "actuator_force": 0.5}
 PROCESS_NOISE_N = 5.0  # unmodelled force on each pantograph mass (N, white) [A]
+# python-control solves the Riccati equations with slycot when it is installed (the benchmark extra)
+# and with scipy otherwise; the designs must not depend on which extras are installed
+RICCATI_METHOD = "scipy"
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,7 @@ def lqr_gain(model: DesignModel, plant: PlantInfo, force_share: float = FORCE_DE
     """Discrete LQR gain (1, n_states) on the design model's pantograph and actuator states."""
     sys = model.discrete
     q, r = _weights(plant, np.asarray(sys.C[0]).ravel(), force_share)
-    gain, _, _ = control.dlqr(sys.A, sys.B[:, :1], q, r)
+    gain, _, _ = control.dlqr(sys.A, sys.B[:, :1], q, r, method=RICCATI_METHOD)
     return np.asarray(gain)
 
 
@@ -147,9 +150,9 @@ class LQGController(Controller):
         disturbance_q = DISTURBANCE_AMPLITUDE_M**2 * 4.0 * DISTURBANCE_DAMPING_RATIO * omega**3 / plant.control_period_s
         qn = np.diag(np.concatenate([np.full(model.n_masses, PROCESS_NOISE_N**2 / plant.control_period_s), disturbance_q]))
         rn = np.diag([MEASUREMENT_NOISE[name] ** 2 for name in model.continuous.output_labels])
-        self.kalman, _, _ = control.dlqe(self.a, g_d, self.c, qn, rn)
+        self.kalman, _, _ = control.dlqe(self.a, g_d, self.c, qn, rn, method=RICCATI_METHOD)
         q, r = _weights(plant, self.c[0], force_share)
-        self.gain, _, _ = control.dlqr(self.a, self.b, q, r)
+        self.gain, _, _ = control.dlqr(self.a, self.b, q, r, method=RICCATI_METHOD)
         n_m = model.n_masses
         self._offsets = np.stack(
             [operating_point.contact_force_n, operating_point.states[:, n_m - 1], operating_point.states[:, 2 * n_m - 1],

@@ -41,10 +41,10 @@ previous plan and multipliers shifted by a step, polishing on (the reduced KKT s
 active set OSQP finds: exact where that set is right). If OSQP does not report "solved", the
 command is the LQG's, clipped to the force limit, and ``fallbacks`` counts it.
 
-P is whichever Riccati solution satisfies its equation more closely, python-control's (the LQG's)
-or scipy's (:func:`_riccati`). On the default plant python-control's leaves a residual that puts
-its gain about 1e-7 in norm (up to 2e-6 in an entry) off the exact LQR gain; with the closer P the
-unconstrained plan equals the LQR loop to round-off (1e-12), and the LQG's command to those 1e-7.
+P is the LQG's own Riccati solution (python-control ``dlqr`` with scipy's solver, as the LQG's
+gain): the unconstrained plan equals the LQR loop, and its first move the LQG's command, to
+round-off. (python-control's slycot solver, which it takes when slycot is installed, left a
+relative residual of about 1e-8 on this ill-conditioned problem and a gain 1e-7 off scipy's.)
 
 Preview (``preview`` = the env's ``preview_m`` distances; off by default). The observation holds
 the static contact-wire height at those distances ahead. In the design model the wire's height w
@@ -106,7 +106,7 @@ from ..kernels.control import N_MEASURED
 from ..simulator import DEFAULT_DT_S
 from .base import Measurements, PlantInfo
 from .design import DesignModel
-from .lqr import FORCE_DEVIATION_SHARE, LQGController, OperatingPoint, _disturbance_augmented, _weights
+from .lqr import FORCE_DEVIATION_SHARE, RICCATI_METHOD, LQGController, OperatingPoint, _disturbance_augmented, _weights
 
 __all__ = ["MPCController", "DEFAULT_HORIZON_STEPS", "DEFAULT_PREVIEW_M", "OSQP_SETTINGS"]
 
@@ -124,26 +124,11 @@ _PREVIEW_SCALE_M = OBSERVATION_PER_PANTOGRAPH[0][2]
 
 
 def _riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The discrete Riccati equation's solution P and its gain K = (R + B'PB)^-1 B'PA: python-control's
-    (``dlqr``, the LQG's) or scipy's, whichever satisfies the equation more closely.
-
-    The augmented model's P spans ten orders of magnitude (lightly damped, uncontrollable
-    oscillators beside a 1e-6 state weight); there ``dlqr`` leaves a relative residual of about
-    1e-8 and its K is good to about 1e-7 (in norm), so a terminal cost from it would move the first move off
-    the LQR gain by that much; with the closer solution the first move is the LQR gain to round-off."""
-
-    def residual(p: np.ndarray) -> float:
-        s = r + b.T @ p @ b
-        return float(np.abs(q + a.T @ p @ a - a.T @ p @ b @ np.linalg.solve(s, b.T @ p @ a) - p).max() / np.abs(p).max())
-
-    candidates = [np.asarray(control.dlqr(a, b, q, r)[1])]
-    try:
-        candidates.append(scipy.linalg.solve_discrete_are(a, b, q, r))
-    except (np.linalg.LinAlgError, ValueError):  # pragma: no cover - python-control's then
-        pass
-    p = min(candidates, key=residual)
-    p = 0.5 * (p + p.T)
-    return p, np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+    """The discrete Riccati equation's solution P and its gain K = (R + B'PB)^-1 B'PA, solved as the LQG's
+    (``dlqr`` with ``RICCATI_METHOD``). P spans ten orders of magnitude here (lightly damped,
+    uncontrollable oscillators beside a 1e-6 state weight): it is symmetrised before use."""
+    gain, p, _ = control.dlqr(a, b, q, r, method=RICCATI_METHOD)
+    return 0.5 * (np.asarray(p) + np.asarray(p).T), np.asarray(gain)
 
 
 def _check_options(
@@ -210,8 +195,6 @@ class MPCController(LQGController):
         q_ext, r = _weights(plant, np.append(c_force, d_force), force_share)
         q, q_cross = q_ext[:n, :n], q_ext[:n, n]
         self.terminal_cost, self.lqr_gain = _riccati(self.a, self.b, q, r)
-        if not np.allclose(self.lqr_gain, self.gain, rtol=1e-5, atol=0.0):  # pragma: no cover - the same Riccati problem
-            raise RuntimeError("the MPC's LQR problem is not the LQG's")
         # the wire height as a known input of the augmented model (zero-order hold, as the LQG's)
         a_c, _, _, c_c = _disturbance_augmented(model, harmonics)
         b_w = np.zeros((n, 1))
