@@ -135,12 +135,13 @@ def paired_episodes(task: Task, results: Sequence[EpisodeResult], passives: Sequ
     episodes = []
     for seed, mine, theirs in zip(seeds, results, passives):
         pantographs = []
-        for stats, ref in zip(mine.statistics, theirs.statistics):
+        for stats, ref, shares in zip(mine.statistics, theirs.statistics, mine.band_share):
             pantographs.append({
                 "sigma": stats["sigma"], "passive_sigma": ref["sigma"], "max": stats["max"], "passive_max": ref["max"],
                 "loss_pct": stats["loss_pct"], "passive_loss_pct": ref["loss_pct"], "rms_actuator_n": stats.get("rms_actuator_n", 0.0),
                 "raises_max": bool(stats["max"] > ref["max"] + TOLERANCE),
                 "raises_loss": bool(stats["loss_pct"] > ref["loss_pct"] + TOLERANCE),
+                "band_share": [float(v) for v in shares],  # of the force variance in pantogym.metrics.FORCE_BANDS_HZ
             })  # fmt: skip
         scored = pantographs[task.scored]
         others = [q for p, q in enumerate(pantographs) if p != task.scored]
