@@ -335,6 +335,9 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     table = boards.leaderboard_markdown(board)
     names = board["complete_methods"] or sorted({r["method"] for t in board["tasks"].values() for r in t["rows"]})
     table += "\n### Probability of improvement\n\n" + boards.improvement_markdown(board, names)
+    table += "\n### What remains, band by band\n\nRMS of the scored pantograph's contact force per band (N), mean over the episodes.\n"
+    for task in board["tasks"]:
+        table += f"\n**{task}**\n\n" + boards.bands_markdown(board, task)
     with open(os.path.join(args.out, "leaderboard.json"), "w") as f:
         json.dump(board, f, indent=1)
     with open(os.path.join(args.out, "leaderboard.md"), "w") as f:

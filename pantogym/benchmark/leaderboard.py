@@ -19,7 +19,7 @@ from .statistics import aggregate_interval, interquartile_mean, performance_prof
 from .tasks import TASKS
 
 __all__ = ["BOOTSTRAP_REPS", "BOOTSTRAP_SEED", "save_results", "load_results", "leaderboard", "leaderboard_markdown",
-           "improvement_markdown", "PROFILE_THRESHOLDS_PCT"]  # fmt: skip
+           "improvement_markdown", "bands_markdown", "PROFILE_THRESHOLDS_PCT"]  # fmt: skip
 
 BOOTSTRAP_REPS = 5000
 BOOTSTRAP_SEED = 0  # the intervals are a fixed function of the scores: the same results give the same leaderboard
@@ -48,9 +48,19 @@ def load_results(out: str | Path) -> dict[str, dict[str, dict[str, Any]]]:
     return loaded
 
 
+def _band_sigma(episodes: Sequence[Mapping[str, Any]], scored: int) -> list[float] | None:
+    """RMS of the scored pantograph's force in each of pantogym.metrics.FORCE_BANDS_HZ (N), the
+    episodes' mean: sigma times the square root of the band's share of the variance."""
+    pantographs = [e["pantographs"][scored] for e in episodes]
+    if not all("band_share" in p for p in pantographs):
+        return None
+    return np.mean([p["sigma"] * np.sqrt(np.asarray(p["band_share"])) for p in pantographs], axis=0).tolist()
+
+
 def _flags(stored: Mapping[str, Any]) -> dict[str, Any]:
     episodes = [e for run in stored["runs"] for e in run["episodes"]]
     return {
+        "band_sigma_n": _band_sigma(episodes, stored["scored"]),
         "episodes_raising_max": int(sum(e["raises_max"] for e in episodes)),
         "episodes_raising_loss": int(sum(e["raises_loss"] for e in episodes)),
         "episodes_harming_other": int(sum(e["harms_other"] for e in episodes)),
@@ -83,7 +93,9 @@ def leaderboard(results: Mapping[str, Mapping[str, Mapping[str, Any]]], *, reps:
         rows.sort(key=lambda r: r["iqm"])
         passive_sigma = [e["pantographs"][next(iter(results[task].values()))["scored"]]["passive_sigma"]
                          for e in next(iter(results[task].values()))["passive"]]  # fmt: skip
-        board["tasks"][task] = {"rows": rows, "passive_sigma_mean": float(np.mean(passive_sigma)), "n_episodes": len(passive_sigma)}
+        first = next(iter(results[task].values()))
+        board["tasks"][task] = {"rows": rows, "passive_sigma_mean": float(np.mean(passive_sigma)), "n_episodes": len(passive_sigma),
+                                "passive_band_sigma_n": _band_sigma(first["passive"], first["scored"])}  # fmt: skip
     complete = sorted(m for m, tasks in by_method.items() if set(tasks) == set(ordered))
     for method in complete:
         board["aggregate"][method] = aggregate_interval(by_method[method], reps=reps, rng=BOOTSTRAP_SEED)
@@ -149,6 +161,21 @@ def leaderboard_markdown(board: Mapping[str, Any], methods: Sequence[str] | None
             out.append(f"| {method} | {_interval(r)} | {r['mean']:+.1f} % | {r['n_episodes']} |")
         out.append("")
     return "\n".join(out)
+
+
+def bands_markdown(board: Mapping[str, Any], task: str) -> str:
+    """What remains of the force on ``task``, band by band (RMS per band, N), passive first."""
+    from ..metrics import FORCE_BANDS_HZ
+
+    entry = board["tasks"][task]
+    heads = " | ".join(f"{lo:g}-{hi:g} Hz" for lo, hi in FORCE_BANDS_HZ)
+    lines = [f"| method | {heads} |", "|---|" + "---|" * len(FORCE_BANDS_HZ)]
+    if entry.get("passive_band_sigma_n"):
+        lines.append("| passive | " + " | ".join(f"{v:.1f}" for v in entry["passive_band_sigma_n"]) + " |")
+    for r in entry["rows"]:
+        if r.get("band_sigma_n"):
+            lines.append(f"| {r['method']} | " + " | ".join(f"{v:.1f}" for v in r["band_sigma_n"]) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def improvement_markdown(board: Mapping[str, Any], methods: Sequence[str]) -> str:
