@@ -137,3 +137,20 @@ def test_benchmark_train_reproduces_the_committed_ppo_row(tmp_path):
     iqm = interquartile_mean(scores(mine))
     assert row["low"] <= iqm <= row["high"], (iqm, row["low"], row["high"])
     assert abs(iqm - interquartile_mean([e["score_pct"] for e in seed_0["episodes"]])) < 1.0
+
+
+def test_the_command_lists_tasks_reports_stored_results_and_names_bad_input(tmp_path, capsys):
+    from pantogym.cli import main
+
+    assert main(["benchmark", "--list"]) == 0
+    listing = capsys.readouterr().out
+    assert all(name in listing for name in TASKS) and "Hard because" in listing
+    stored = _stored("default", "a", [[-30, -31, -29, -28]])
+    shared = {k: v for k, v in stored.items() if k not in ("method", "runs")}
+    save_results({**shared, "methods": {"a": {"runs": stored["runs"]}}}, tmp_path)
+    assert main(["benchmark", "--report-only", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "leaderboard.md").read_text()
+    assert "| a | -29.5 %" in report and "Probability of improvement" in report
+    assert json.loads((tmp_path / "leaderboard.json").read_text())["complete_methods"] == ["a"]
+    assert main(["benchmark", "--tasks", "nope", "--out", str(tmp_path)]) == 2
+    assert "unknown task 'nope'" in capsys.readouterr().err
