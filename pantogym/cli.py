@@ -331,10 +331,20 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
                    workers=args.workers, progress=progress)  # fmt: skip
     if not args.report_only:
         run_benchmark(methods, tasks, seeds=args.seeds, runs_dir=args.runs_dir, out=args.out, workers=args.workers, progress=progress)
-    board = boards.leaderboard(boards.load_results(args.out))
+    stored = boards.load_results(args.out)
+    if not stored:
+        raise ValueError(f"--out {args.out}: no results under {os.path.join(args.out, 'runs')} to report")
+    board = boards.leaderboard(stored)
     table = boards.leaderboard_markdown(board)
-    names = board["complete_methods"] or sorted({r["method"] for t in board["tasks"].values() for r in t["rows"]})
-    table += "\n### Probability of improvement\n\n" + boards.improvement_markdown(board, names)
+    # the methods in the order of their best rank on any task
+    ranks: dict[str, int] = {}
+    for entry in board["tasks"].values():
+        for rank, row in enumerate(entry["rows"]):
+            ranks[row["method"]] = min(rank, ranks.get(row["method"], rank))
+    names = sorted(ranks, key=lambda m: (ranks[m], m))
+    table += ("\n### Probability of improvement\n\nP(an episode of the row's method scores better than one of the column's), "
+              "averaged over the tasks both have (Mann-Whitney; intervals in leaderboard.json).\n\n")  # fmt: skip
+    table += boards.improvement_markdown(board, names)
     table += "\n### What remains, band by band\n\nRMS of the scored pantograph's contact force per band (N), mean over the episodes.\n"
     for task in board["tasks"]:
         table += f"\n**{task}**\n\n" + boards.bands_markdown(board, task)

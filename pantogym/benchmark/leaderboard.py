@@ -179,12 +179,11 @@ def bands_markdown(board: Mapping[str, Any], task: str) -> str:
 
 
 def improvement_markdown(board: Mapping[str, Any], methods: Sequence[str]) -> str:
-    """P(X better than Y) between the given methods, on the tasks both have, with its interval."""
-    lines = ["| X better than Y | P [95 % CI] | tasks |", "|---|---|---|"]
+    """P(row method better than column method) on the tasks both have, as a matrix (the 95 %
+    intervals and the tasks are in the leaderboard's JSON)."""
+    pairs = board["probability_of_improvement"]
+    lines = ["| X \\ Y | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
     for x in methods:
-        for y in methods:
-            key = f"{x} > {y}"
-            if key in board["probability_of_improvement"]:
-                p = board["probability_of_improvement"][key]
-                lines.append(f"| {x} vs {y} | {p['probability']:.2f} [{p['low']:.2f}, {p['high']:.2f}] | {len(p['tasks'])} |")
+        cells = [f"{pairs[f'{x} > {y}']['probability']:.2f}" if f"{x} > {y}" in pairs else "" for y in methods]
+        lines.append(f"| {x} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
