@@ -154,3 +154,20 @@ def test_the_command_lists_tasks_reports_stored_results_and_names_bad_input(tmp_
     assert json.loads((tmp_path / "leaderboard.json").read_text())["complete_methods"] == ["a"]
     assert main(["benchmark", "--tasks", "nope", "--out", str(tmp_path)]) == 2
     assert "unknown task 'nope'" in capsys.readouterr().err
+
+
+def test_ship_median_copies_the_median_run_and_says_of_which(tmp_path):
+    from pantogym.benchmark.runner import ship_median
+
+    stored = _stored("default", "ppo", [[-30, -31, -29, -28], [-20, -21, -19, -20], [-25, -26, -24, -25]])
+    for k, run in enumerate(stored["runs"]):
+        folder = tmp_path / "runs" / f"seed-{k}"
+        folder.mkdir(parents=True)
+        (folder / "config.json").write_text(json.dumps({"seed": k}))
+        (folder / "checkpoints").mkdir()  # not shipped
+        run["info"]["directory"] = str(folder)
+    target = ship_median(stored, tmp_path / "policies")
+    assert target.name == "ppo-default"
+    assert json.loads((target / "config.json").read_text()) == {"seed": 2}
+    assert json.loads((target / "benchmark.json").read_text()) == {"median_of": ["seed-0", "seed-1", "seed-2"], "shipped": "seed-2"}
+    assert not (target / "checkpoints").exists()
