@@ -2,9 +2,10 @@
 
 A method is a classical controller by name (designed on the task's training seeds with
 :func:`pantogym.comparison.design_case`), a trained policy (a directory written by
-``agents/train.py``, or a directory of such runs, one per training seed), an RL algorithm's runs
-under ``runs_dir/<task>/<algorithm>/seed-*`` (what ``pantogym benchmark --train`` writes; the
-shipped ``<algorithm>-<task>`` policy when there are none), or a user's controller given as
+``agents/train.py``, or a directory of such runs, one per training seed), an RL method's runs
+(a method config of ``pantogym/configs/agents/``) under ``runs_dir/<task>/<method>/seed-*`` (what
+``pantogym benchmark --train`` writes; the shipped ``<method>-<task>`` policy when there are none),
+or a user's controller given as
 ``module:factory`` (``factory(plant: PlantInfo) -> Controller``; the factory's ``env_kwargs``
 attribute, if any, says what it observes). Every episode runs through
 :func:`pantogym.comparison.run_episode`, the runner of the comparison.
