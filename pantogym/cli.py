@@ -353,7 +353,6 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     with open(os.path.join(args.out, "leaderboard.md"), "w") as f:
         f.write(table)
     if args.ship:
-        stored = boards.load_results(args.out)
         for task in tasks:
             for method in methods:
                 if method in RL_METHODS and method in stored.get(task, {}):

@@ -342,21 +342,17 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
         from .controllers.train_bus import LeaderFIRController, fit_leader_fir
 
         bus = {"train_bus": True, "train_bus_preview_m": LEADER_FIR_PREVIEW_M}
-        probe = make(**bus) if plant.n_pantographs > 1 and min(plant.controlled) > 0 else None
-        taps = None
-        if probe is not None:
-            probe.close()
+        taps, kept = None, None
+        if plant.n_pantographs > 1 and min(plant.controlled) > 0:  # a pantograph ahead of every controlled one
             # fitted on the training seeds after the selection seeds, checked on those like the feedforward
             taps, record["leader-fir_fit"] = fit_leader_fir(lambda: make(**bus), training_seeds[SELECTION_SEEDS : 2 * SELECTION_SEEDS],
                                                              LEADER_FIR_TAPS)  # fmt: skip
         if taps is not None:
             factory = lambda p, t=taps: LeaderFIRController(p, t)  # noqa: E731
             kept, record["leader-fir_check"] = _pick(make, bus, {"fitted": factory}, training_seeds[:SELECTION_SEEDS])
-            factories["leader-fir"] = (factory if kept else PassiveController, bus if kept else {})
             record["leader-fir_taps"] = np.asarray(taps).tolist()
-        else:  # a single pantograph, the leader controlled, or no fit beat passive
-            kept = None
-            factories["leader-fir"] = (PassiveController, {})
+        # passive where no pantograph is ahead, or no fit beat passive
+        factories["leader-fir"] = (factory, bus) if kept else (PassiveController, {})
         if not kept:
             record["fallbacks"].append("leader-fir")
     for name, feedback in (("feedforward", None), ("pid+feedforward", (lambda p: PIDController(p, gains)) if gains else None)):

@@ -91,9 +91,8 @@ def leaderboard(results: Mapping[str, Mapping[str, Mapping[str, Any]]], *, reps:
             rows.append({"method": method, **interval, "run_iqm": per_run, "runs": [r["run"] for r in stored["runs"]], **_flags(stored),
                          **cost, "passive_fallback": any(i.get("passive_fallback", False) for i in infos)})  # fmt: skip
         rows.sort(key=lambda r: r["iqm"])
-        passive_sigma = [e["pantographs"][next(iter(results[task].values()))["scored"]]["passive_sigma"]
-                         for e in next(iter(results[task].values()))["passive"]]  # fmt: skip
-        first = next(iter(results[task].values()))
+        first = next(iter(results[task].values()))  # every method of a task stores the same passive episodes
+        passive_sigma = [e["pantographs"][first["scored"]]["passive_sigma"] for e in first["passive"]]
         board["tasks"][task] = {"rows": rows, "passive_sigma_mean": float(np.mean(passive_sigma)), "n_episodes": len(passive_sigma),
                                 "passive_band_sigma_n": _band_sigma(first["passive"], first["scored"])}  # fmt: skip
     complete = sorted(m for m, tasks in by_method.items() if set(tasks) == set(ordered))

@@ -82,6 +82,19 @@ class PlantInfo:
         )
 
 
+def _measured_fields(scaled: np.ndarray, plant: PlantInfo) -> dict[str, np.ndarray]:
+    """Entries 0-5 of measured blocks (rows; already times their observation scales) in physical
+    units: the own block's and the train bus's share the layout (``TRAIN_BUS_MEASURED``)."""
+    return {
+        "head_m": scaled[:, 0],
+        "head_velocity_m_per_s": scaled[:, 1],
+        "frame_m": scaled[:, 2],
+        "frame_velocity_m_per_s": scaled[:, 3],
+        "contact_force_n": scaled[:, 4] * plant.force_reference_n,
+        "actuator_force_n": scaled[:, 5] * plant.force_limit_n,
+    }
+
+
 @dataclass(frozen=True)
 class Measurements:
     """The measured block of the observation, per controlled pantograph, in physical units."""
@@ -100,15 +113,7 @@ class Measurements:
         blocks = np.stack([obs[o : o + N_MEASURED] for o in plant.block_offsets])
         scaled = blocks * np.array([s for _, _, s in OBSERVATION_PER_PANTOGRAPH])
         phase = np.mod(np.arctan2(scaled[:, 7], scaled[:, 8]), 2.0 * math.pi)
-        return cls(
-            head_m=scaled[:, 0],
-            head_velocity_m_per_s=scaled[:, 1],
-            frame_m=scaled[:, 2],
-            frame_velocity_m_per_s=scaled[:, 3],
-            contact_force_n=scaled[:, 4] * plant.force_reference_n,
-            actuator_force_n=scaled[:, 5] * plant.force_limit_n,
-            span_phase_rad=phase,
-        )
+        return cls(**_measured_fields(scaled, plant), span_phase_rad=phase)
 
 
 def pantograph_states(obs: np.ndarray, plant: PlantInfo) -> np.ndarray:
@@ -163,12 +168,7 @@ class TrainBus:
         return cls(
             has_leader=leader >= 0,
             leader=leader,
-            head_m=now[:, 0],
-            head_velocity_m_per_s=now[:, 1],
-            frame_m=now[:, 2],
-            frame_velocity_m_per_s=now[:, 3],
-            contact_force_n=now[:, 4] * plant.force_reference_n,
-            actuator_force_n=now[:, 5] * plant.force_limit_n,
+            **_measured_fields(now, plant),
             preview_m=plant.train_bus_preview_m,
             preview_force_n=preview * OBSERVATION_PER_PANTOGRAPH[4][2] * plant.force_reference_n,
         )
