@@ -278,15 +278,19 @@ def plot_benchmark(board: dict, out: str | os.PathLike[str]) -> list[str]:
     plt.close(fig)
     thresholds = np.asarray(board["profile_thresholds_pct"])
     tasks = list(board["profiles"])
+    # one colour per method on every panel (the tasks have different methods), one legend for all
+    methods = sorted({m for profiles in board["profiles"].values() for m in profiles})
+    colours = dict(zip(methods, plt.get_cmap("tab20")(np.linspace(0.0, 1.0, max(len(methods), 2)))))
     fig, axes = plt.subplots(1, len(tasks), figsize=(3.3 * len(tasks), 3.2), squeeze=False, sharey=True)
     for ax, task in zip(axes[0], tasks):
         for method, profile in board["profiles"][task].items():
-            ax.plot(thresholds, profile, lw=1.2, label=method)
+            ax.plot(thresholds, profile, lw=1.2, color=colours[method], label=method)
         ax.set(xlabel="sigma change threshold tau (%)", title=task)
         ax.title.set_fontsize(9)
     axes[0][0].set_ylabel("share of episodes with change <= tau")
-    axes[0][-1].legend(fontsize=6, loc="lower right")
-    fig.tight_layout()
+    handles = [plt.Line2D([], [], color=colours[m], lw=1.2) for m in methods]
+    fig.legend(handles, methods, fontsize=7, loc="center right")
+    fig.tight_layout(rect=(0.0, 0.0, 0.9, 1.0))
     paths.append(os.path.join(out, "benchmark_profiles.png"))
     fig.savefig(paths[1], dpi=110)
     plt.close(fig)
