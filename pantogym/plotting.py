@@ -220,6 +220,10 @@ def plot_learning_curve(curve: list[dict[str, float]], passive_sigma_n: float, t
     ax_sigma.axhline(passive_sigma_n, color="0.5", ls="--", label=f"passive {passive_sigma_n:.1f} N")
     ax_sigma.set(xlabel="env steps", ylabel="mean sigma (N)")
     ax_sigma.legend(fontsize=8)
+    from matplotlib.ticker import EngFormatter
+
+    for ax in (ax_return, ax_sigma):  # 400000 and its neighbours overlap when written out
+        ax.xaxis.set_major_formatter(EngFormatter())
     wall = curve[-1]["wall_s"]
     fig.suptitle(f"{title} ({wall:.0f} s of training on this machine)", fontsize=10)
     fig.tight_layout()
