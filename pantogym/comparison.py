@@ -40,8 +40,9 @@ TRAINING_SEEDS = tuple(range(0, 100))
 EVALUATION_SEEDS = tuple(range(1000, 1100))
 CONTROLLERS = ("passive", "pid", "lqr", "lqr-scheduled", "lqg", "feedforward", "pid+feedforward")  # the comparison's
 # every controller design_case designs: the comparison's and the benchmark's stronger ones (MPC and
-# H-infinity need the benchmark extra; leader-fir needs a pantograph ahead on the train bus)
-DESIGNS = (*CONTROLLERS, "mpc", "mpc+preview", "hinf", "leader-fir")
+# H-infinity need the benchmark extra; leader-fir, alone or on the LQG, needs a pantograph ahead on
+# the train bus)
+DESIGNS = (*CONTROLLERS, "mpc", "mpc+preview", "hinf", "leader-fir", "leader-fir+lqg")
 # leader-fir: the train bus's farthest preview is the FIR's lead, and its taps reach that far behind
 # [A: the fit's best lead on training seeds 0-5 among 10, 20, 40 and 60 m was 40-60 m; 135 taps of
 # 0.44 m at 320 km/h span 60 m]
@@ -297,7 +298,7 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
                               "stiffness_variation": model.stiffness_variation(), "fallbacks": []}  # fmt: skip
     factories: dict[str, tuple[Callable[[PlantInfo], Controller], dict[str, Any]]] = {"passive": (PassiveController, {})}
     learned_coefficients: dict[str, np.ndarray] = {}
-    needs_op = {"lqr", "lqr-scheduled", "lqg", "mpc", "mpc+preview", "hinf"} & set(controllers)
+    needs_op = {"lqr", "lqr-scheduled", "lqg", "mpc", "mpc+preview", "hinf", "leader-fir+lqg"} & set(controllers)
     op = operating_point(make, training_seeds[0]) if needs_op else None
     gains = None
     if {"pid", "pid+feedforward"} & set(controllers):
@@ -320,10 +321,17 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
     interfaces = {"lqr": {"observation": "pantograph"}, "lqr-scheduled": {"observation": "pantograph"}}
     if "mpc+preview" in linear:
         interfaces["mpc+preview"] = {"preview_m": DEFAULT_PREVIEW_M}
+    # the MPC is the LQG's design with the actuator's limits as constraints, and leader-fir+lqg adds
+    # the FIR to the LQG: all take the LQG's force share, so that they differ from it by what they
+    # add and not by a second draw of the share's selection on six lines (the share is searched
+    # anew only where no LQG share beat passive)
+    on_lqg = {"mpc", "mpc+preview", "leader-fir+lqg"} & set(controllers)
     for name, build in linear.items():
-        if name in controllers:
+        if name in controllers or (name == "lqg" and on_lqg):
             env_kwargs = interfaces.get(name, {})
-            candidates = {share: build(share) for share in FORCE_SHARE_TRIALS}
+            lqg_share = record.get("lqg_force_share")
+            shares = (lqg_share,) if name.startswith("mpc") and lqg_share is not None else FORCE_SHARE_TRIALS
+            candidates = {share: build(share) for share in shares}
             share, record[f"{name}_tuning"] = _pick(make, env_kwargs, candidates, training_seeds[:SELECTION_SEEDS])
             record[f"{name}_force_share"] = share
             factories[name] = (build(share) if share is not None else PassiveController, env_kwargs)
@@ -338,23 +346,10 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
         factories["hinf"] = (candidates[label] if label is not None else PassiveController, {})
         if label is None:
             record["fallbacks"].append("hinf")
-    if "leader-fir" in controllers:
-        from .controllers.train_bus import LeaderFIRController, fit_leader_fir
-
-        bus = {"train_bus": True, "train_bus_preview_m": LEADER_FIR_PREVIEW_M}
-        taps, kept = None, None
-        if plant.n_pantographs > 1 and min(plant.controlled) > 0:  # a pantograph ahead of every controlled one
-            # fitted on the training seeds after the selection seeds, checked on those like the feedforward
-            taps, record["leader-fir_fit"] = fit_leader_fir(lambda: make(**bus), training_seeds[SELECTION_SEEDS : 2 * SELECTION_SEEDS],
-                                                             LEADER_FIR_TAPS)  # fmt: skip
-        if taps is not None:
-            factory = lambda p, t=taps: LeaderFIRController(p, t)  # noqa: E731
-            kept, record["leader-fir_check"] = _pick(make, bus, {"fitted": factory}, training_seeds[:SELECTION_SEEDS])
-            record["leader-fir_taps"] = np.asarray(taps).tolist()
-        # passive where no pantograph is ahead, or no fit beat passive
-        factories["leader-fir"] = (factory, bus) if kept else (PassiveController, {})
-        if not kept:
-            record["fallbacks"].append("leader-fir")
+    lqg_feedback = factories["lqg"][0] if "lqg" in factories and "lqg" not in record["fallbacks"] else None
+    for name, feedback in (("leader-fir", None), ("leader-fir+lqg", lqg_feedback)):
+        if name in controllers:
+            factories[name] = _leader_fir_design(make, plant, name, feedback, training_seeds, record)
     for name, feedback in (("feedforward", None), ("pid+feedforward", (lambda p: PIDController(p, gains)) if gains else None)):
         if name in controllers:
             learned, sigmas = learn_span_feedforward(make, model, training_seeds[SELECTION_SEEDS:], feedback=feedback)
@@ -367,6 +362,32 @@ def design_case(env_id: str, kwargs: dict[str, Any], controllers: Sequence[str],
             if not kept:
                 record["fallbacks"].append(name)
     return CaseDesign(model, factories, record, gains, learned_coefficients)
+
+
+def _leader_fir_design(
+    make: Callable[..., gym.Env], plant: PlantInfo, name: str, feedback: Callable[[PlantInfo], Controller] | None,
+    training_seeds: Sequence[int], record: dict[str, Any],
+) -> tuple[Callable[[PlantInfo], Controller], dict[str, Any]]:  # fmt: skip
+    """The factory and env keywords of ``name``: the train bus's FIR fitted on top of ``feedback`` (None:
+    alone), on the training seeds after the selection seeds, checked on those like the feedforward;
+    passive where no pantograph is ahead, where the feedback fell back (leader-fir+lqg), or where no
+    fit beat passive. The fit and the check go to ``record``."""
+    from .controllers.train_bus import LeaderFIRController, fit_leader_fir
+
+    bus = {"train_bus": True, "train_bus_preview_m": LEADER_FIR_PREVIEW_M}
+    ahead = plant.n_pantographs > 1 and min(plant.controlled) > 0  # a pantograph ahead of every controlled one
+    taps = None
+    if ahead and (feedback is not None or name == "leader-fir"):
+        taps, record[f"{name}_fit"] = fit_leader_fir(lambda: make(**bus), training_seeds[SELECTION_SEEDS : 2 * SELECTION_SEEDS],
+                                                     LEADER_FIR_TAPS, feedback)  # fmt: skip
+    if taps is not None:
+        factory = lambda p, t=taps: LeaderFIRController(p, t, feedback(p) if feedback else None)  # noqa: E731
+        kept, record[f"{name}_check"] = _pick(make, bus, {"fitted": factory}, training_seeds[:SELECTION_SEEDS])
+        record[f"{name}_taps"] = np.asarray(taps).tolist()
+        if kept:
+            return factory, bus
+    record["fallbacks"].append(name)
+    return PassiveController, {}
 
 
 def _feedforward(plant: PlantInfo, coefficients: np.ndarray, feedback: Callable[[PlantInfo], Controller] | None) -> Controller:

@@ -182,3 +182,18 @@ def test_a_negative_preview_distance_is_refused(model, harmonics, zero):
     plant = PlantInfo.of(gym.make(ENV_ID, preview_m=(1.0, 2.0)))
     with pytest.raises(ValueError, match=r"preview\[1\]"):
         MPCController(plant, model, zero, harmonics, preview=(1.0, -2.0))
+
+
+def test_the_mpc_takes_the_lqgs_force_share_from_its_design(monkeypatch):
+    # the MPC is the LQG with constraints: design_case gives it the LQG's share (designing the LQG
+    # when only the MPC is asked for) and only checks it against passive
+    import pantogym.comparison as comparison
+
+    monkeypatch.setattr(comparison, "SELECTION_SEEDS", 1)
+    monkeypatch.setattr(comparison, "FORCE_SHARE_TRIALS", (0.05, 0.4))
+    design = comparison.design_case(ENV_ID, {}, ["mpc"], [0, 1])
+    record = design.record
+    assert record["lqg_force_share"] in (0.05, 0.4)  # on seed 0 both beat passive by far (sigma 48 and 38 N of 55)
+    assert record["mpc_force_share"] == record["lqg_force_share"]
+    assert list(record["mpc_tuning"]["scores"]) == [str(record["lqg_force_share"])]
+    assert set(record["lqg_tuning"]["scores"]) == {"0.05", "0.4"}

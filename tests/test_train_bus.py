@@ -246,3 +246,33 @@ def test_fit_leader_fir_fits_taps_that_predict_their_own_effect():
         assert record["trailing_sigma"][0.1] < record["passive_trailing_sigma"]
     with pytest.raises(ValueError, match="controlled='trailing'"):
         fit_leader_fir(lambda: gym.make(DUAL, controlled="all", train_bus=True), [0], 2)
+
+
+def test_leader_fir_on_the_lqg_is_fitted_on_the_lqg_loop(monkeypatch):
+    # design_case's leader-fir+lqg fits the FIR with the LQG of the trailer closed: the fit's
+    # feedback-alone sigma is that of an LQG run on its own, made here independently
+    pytest.importorskip("control")
+    import pantogym.comparison as comparison
+    from pantogym.controllers.lqr import LQGController
+
+    monkeypatch.setattr(comparison, "SELECTION_SEEDS", 1)
+    monkeypatch.setattr(comparison, "FORCE_SHARE_TRIALS", (0.4,))
+    monkeypatch.setattr(comparison, "LEADER_FIR_TAPS", 3)
+    design = comparison.design_case(DUAL, {"controlled": "trailing"}, ["leader-fir+lqg"], [0, 1])
+    fit = design.record["leader-fir+lqg_fit"]
+    assert fit["seeds"] == [1] and fit["n_taps"] == 3
+    env = gym.make(DUAL, controlled="trailing")
+    plant = PlantInfo.of(env)
+    lqg = LQGController(plant, design.model, comparison.operating_point(lambda **kw: gym.make(DUAL, controlled="trailing", **kw), 0),
+                        comparison.authority_harmonics(design.model), 0.4)  # fmt: skip
+    alone = comparison.run_episode(env, lqg, 1).statistics[1]["sigma"]
+    assert fit["feedback_trailing_sigma"] == pytest.approx(alone, rel=1e-12)
+    factory, env_kwargs = design.factories["leader-fir+lqg"]
+    if "leader-fir+lqg" in design.record["fallbacks"]:
+        assert factory is comparison.PassiveController and env_kwargs == {}
+    else:
+        controller = factory(PlantInfo.of(gym.make(DUAL, controlled="trailing", **env_kwargs)))
+        assert isinstance(controller, LeaderFIRController) and isinstance(controller.feedback, LQGController)
+    # on a single pantograph there is no one ahead: passive, recorded as a fallback
+    single = comparison.design_case("pantogym/Pantograph-v1", {}, ["leader-fir+lqg"], [0, 1])
+    assert "leader-fir+lqg" in single.record["fallbacks"] and single.factories["leader-fir+lqg"][0] is comparison.PassiveController

@@ -19,7 +19,7 @@ from .tasks import Task, resolve_tasks
 __all__ = ["DEFAULT_TRAINING_SEEDS", "TRAIN_BUS_METHODS", "train_runs", "run_benchmark", "median_run", "ship_median"]
 
 DEFAULT_TRAINING_SEEDS = (0, 1, 2)  # three runs per method and task: the protocol's least
-TRAIN_BUS_METHODS = ("leader-fir", "ppo-bus")  # they observe the pantograph ahead: only tasks scoring a trailing one
+TRAIN_BUS_METHODS = ("leader-fir", "leader-fir+lqg", "ppo-bus")  # they observe the pantograph ahead: only tasks scoring a trailing one
 
 
 def run_directory(runs_dir: str | Path, task: Task, method: str, seed: int) -> Path:

@@ -288,5 +288,3 @@ def train(args: Args) -> dict[str, Any]:
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     env.close()
     return summary
-
-
