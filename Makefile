@@ -8,7 +8,7 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	# torch's CPU wheel first: a bare torch requirement would pull a multi-GB CUDA build
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e ".[plot,test,rl,control,benchmark]"
+	$(BIN)/python -m pip install --quiet -e ".[plot,test,rl,control,benchmark,ray]"
 	touch $@
 
 .PHONY: setup run test bench benchmark docs

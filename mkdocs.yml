@@ -22,6 +22,7 @@ nav:
   - Controllers and comparison: controllers.md
   - Reinforcement learning: rl.md
   - The benchmark: benchmark.md
+  - Parameter sweeps: sweeps.md
   - Performance: performance.md
   - Configs: configs.md
   - API reference: api.md

@@ -1,4 +1,4 @@
-"""The ``pantogym`` command: validate, simulate, static, configs, convergence, agreement, compare, benchmark, bench."""
+"""The ``pantogym`` command: validate, simulate, static, configs, convergence, agreement, compare, benchmark, sweep, bench."""
 
 from __future__ import annotations
 
@@ -368,6 +368,65 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .metrics import STATISTIC_KEYS
+    from .sweep import SweepError, SweepSpec, parse_grid, parse_random, run_sweep
+
+    grid, random = {}, {}
+    for text in args.grid or []:
+        name, values = parse_grid(text)
+        if name in grid:
+            raise SweepError(f"--grid {name}: given twice; give its values once")
+        grid[name] = values
+    for text in args.random or []:
+        name, bounds = parse_random(text)
+        if name in random:
+            raise SweepError(f"--random {name}: given twice")
+        random[name] = bounds
+    spec = SweepSpec(
+        grid, random, samples=args.samples, sample_seed=args.sample_seed, catenary=args.catenary, pantograph=args.pantograph,
+        disturbances=args.disturbances, model=args.model, speed_kmh=args.speed, n_pantographs=args.pantographs, spacing_m=args.spacing,
+        seed=args.seed,
+    )  # fmt: skip
+    if args.heatmap:  # checked before anything runs
+        varied = [*spec.grid, *spec.random]
+        for name in args.heatmap:
+            if name not in varied:
+                raise SweepError(f"--heatmap {name}: not a varied parameter of this sweep; it varies {varied}")
+        if args.statistic not in STATISTIC_KEYS:
+            raise SweepError(f"--statistic {args.statistic}: must be one of {list(STATISTIC_KEYS)}")
+    total = len({p.run_id for p in spec.points})
+    finished = 0
+
+    def progress(record: dict) -> None:
+        nonlocal finished
+        finished += 1
+        what = "ok" if record["status"] == "ok" else f"error: {record['error']}"
+        print(f"  [{finished}] run {record['run_id']} ({record['wall_s']:.1f} s) {what}", file=sys.stderr, flush=True)
+
+    print(f"pantogym sweep: {len(spec.points)} points ({total} distinct runs) into {args.out}, backend {args.backend}", file=sys.stderr)
+    result = run_sweep(spec, args.out, backend=args.backend, workers=args.workers, address=args.address, max_retries=args.max_retries,
+                       retry_errors=args.retry_errors, progress=None if args.json else progress)  # fmt: skip
+    written = [str(f) for f in result.files]
+    if args.heatmap:
+        from .sweep import plot_heatmap
+
+        x, y = args.heatmap
+        name = f"heatmap-{args.statistic}-{x}-{y}.png".replace("/", "_")
+        written.append(plot_heatmap(result.rows, x, y, Path(args.out) / name, statistic=args.statistic))
+    if args.json:
+        print(json.dumps(result.rows, indent=1))
+        return 0
+    print(f"{total} runs: {result.ran} run now, {result.reused} found done in {Path(args.out) / 'runs.jsonl'}; {result.failed} failed")
+    errors = [r for r in result.rows if r["status"] != "ok"]
+    for r in errors[:10]:
+        print(f"  point {r['index']} (run {r['run_id']}): {r['error']}")
+    if len(errors) > 10:
+        print(f"  ... and {len(errors) - 10} more (the table's error column)")
+    print("wrote " + ", ".join(written))
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.soak:
         return _bench_soak(args)
@@ -582,6 +641,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: one per core)")
     p.add_argument("--json", action="store_true", help="print the leaderboard as JSON")
     p.set_defaults(func=_cmd_benchmark)
+
+    p = sub.add_parser("sweep", help="a grid or random sample over run arguments and config fields: a resumable table, heat maps")
+    p.add_argument(
+        "--grid", action="append", metavar="PATH=VALUES",
+        help="a parameter and its values, v1,v2,... or start:stop:step (stop included), e.g. catenary.contact_wire.tension_n=18000,21000 "
+        "or speed_kmh=250:350:25; repeat for a product grid",
+    )  # fmt: skip
+    p.add_argument("--random", action="append", metavar="PATH=LOW:HIGH", help="a parameter drawn uniformly in [low, high] (repeatable)")
+    p.add_argument("--samples", type=int, default=0, help="points drawn for --random (each crossed with the grid)")
+    p.add_argument("--sample-seed", type=int, default=0, help="seed of the --random draw (default 0)")
+    p.add_argument("--catenary", default="en50318-2002", help="catenary config name or TOML path")
+    p.add_argument("--pantograph", default="en50318-2002", help="pantograph config name or TOML path")
+    p.add_argument("--disturbances", default=None, help="a disturbance config name or TOML path; default: the ideal line")
+    p.add_argument("--seed", type=int, default=0, help="seed the disturbances are drawn from where not swept (default 0)")
+    p.add_argument("--speed", type=float, default=None, help="speed in km/h where not swept")
+    p.add_argument("--pantographs", type=int, default=1, help="number of pantographs where not swept")
+    p.add_argument("--spacing", type=float, default=200.0, help="spacing between pantographs in m where not swept")
+    _add_model_argument(p)
+    p.add_argument("--backend", choices=["local", "ray"], default="local", help="local worker processes (default) or Ray")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes, or CPUs of the local Ray instance (default 1)")
+    p.add_argument("--address", default=None, help="Ray cluster to join (auto, HOST:6379, ray://HOST:10001); default: start a local one")
+    p.add_argument("--max-retries", type=int, default=3, help="attempts after a worker process died (default 3)")
+    p.add_argument("--retry-errors", action="store_true", help="rerun the runs the run log holds as errors")
+    p.add_argument("--out", required=True, help="output folder: runs.jsonl (resumed from), sweep.json, sweep.csv, sweep.parquet")
+    p.add_argument("--heatmap", nargs=2, metavar=("X", "Y"), help="also plot a statistic over two swept parameters")
+    p.add_argument("--statistic", default="sigma", help="the statistic of --heatmap (default sigma)")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON")
+    p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("bench", help="speed of every model on the EN 50318 case at 300 km/h")
     p.add_argument("--repeats", type=int, default=5, help="timed passes per row")

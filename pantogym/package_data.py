@@ -14,7 +14,7 @@ __all__ = ["package_path", "OPTIONAL_MODULES", "missing_extra"]
 
 # top-level module -> the extra of pyproject.toml that installs it
 OPTIONAL_MODULES = {"control": "control", "stable_baselines3": "rl", "torch": "rl", "matplotlib": "plot", "osqp": "benchmark",
-                    "sb3_contrib": "benchmark", "slycot": "benchmark"}  # fmt: skip
+                    "sb3_contrib": "benchmark", "slycot": "benchmark", "ray": "ray"}  # fmt: skip
 
 
 def package_path(*parts: str) -> Path:

@@ -1,0 +1,161 @@
+"""One run of a sweep, as a worker process executes it, and the modal basis a worker is sent.
+
+A run is a call of the project's one simulator (:func:`pantogym.simulator.simulate`) and the EN 50318
+statistics of each pantograph (:meth:`SimulationResult.statistics`, the numbers ``pantogym simulate``
+prints). It returns a *record*: a JSON-ready dict that the driver appends to the sweep's run log.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import tempfile
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..catenary.modal import build_modal_catenary
+from ..catenary.model import build_catenary_model, cache_dir
+from ..config import CatenaryConfig, DisturbanceConfig, PantographConfig
+from ..metrics import STATISTIC_KEYS
+from ..simulator import SimulationError, simulate
+
+__all__ = ["Job", "Basis", "RUN_ERRORS", "run_job", "error_record", "build_basis", "install_basis", "DIAGNOSTIC_KEYS"]
+
+# What makes a run fail for its own reason: the simulator's refusal or breakdown (SimulationError), a
+# value it refuses (ValueError: a supercritical speed, a config rule, statistics over too short a
+# record; ConfigError and numpy's LinAlgError are ValueErrors), a numerical overflow (ArithmeticError
+# [A: raised by a point's own numbers, not by the machinery around it]).
+# Anything else (a missing module, a full disk, a bug) stops the sweep: finished runs stay written.
+RUN_ERRORS = (SimulationError, ValueError, ArithmeticError)
+DIAGNOSTIC_KEYS = ("refactorisations", "slack_iterations", "unconverged_steps", "max_slack_iterations")
+
+# Fault injection for tests/test_sweep.py only: "<run id>:<marker path>" makes the first attempt of that
+# run end its worker process abruptly, as an out-of-memory kill would; the marker file, created first,
+# tells the retried attempt that it happened.
+KILL_ONCE_ENV = "PANTOGYM_SWEEP_KILL_ONCE"
+
+
+@dataclass(frozen=True)
+class Job:
+    """Everything a worker needs for one run: the configs travel as objects, so a worker needs
+    neither the driver's config files nor its ``$PANTOGYM_CONFIG_DIR``."""
+
+    run_id: str
+    parameters: dict[str, Any]
+    catenary: CatenaryConfig
+    pantograph: PantographConfig
+    disturbances: DisturbanceConfig | None
+    model: str
+    speed_kmh: float
+    n_pantographs: int
+    spacing_m: float
+    seed: int | None
+
+
+@dataclass(frozen=True)
+class Basis:
+    """A catenary's model files as the disk cache holds them: file name -> bytes."""
+
+    files: dict[str, bytes] = field(default_factory=dict)
+
+
+def _message(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+def error_record(run_id: str, parameters: dict[str, Any], error: str, wall_s: float = 0.0) -> dict[str, Any]:
+    """The record of a run that failed for its own reason."""
+    return {"run_id": run_id, "parameters": parameters, "status": "error", "error": error, "wall_s": wall_s, "pantographs": [],
+            "diagnostics": {}}  # fmt: skip
+
+
+def _kill_once(run_id: str) -> None:
+    target, _, marker = os.environ.get(KILL_ONCE_ENV, "").partition(":")
+    if target == run_id and not os.path.exists(marker):
+        Path(marker).touch()
+        os._exit(1)
+
+
+def run_job(job: Job, basis: Basis | None = None) -> dict[str, Any]:
+    """Run ``job`` and return its record; ``basis`` (Ray backend) is first put into this node's disk
+    cache. ``wall_s`` is the run's time in its worker, building or loading the catenary model included."""
+    start = time.perf_counter()
+    _kill_once(job.run_id)
+    try:
+        if basis is not None:
+            install_basis(basis)
+        result = simulate(
+            job.catenary,
+            job.pantograph,
+            job.speed_kmh,
+            n_pantographs=job.n_pantographs,
+            spacing_m=job.spacing_m,
+            model=job.model,
+            disturbances=job.disturbances,
+            rng=job.seed,
+            progress=False,
+        )
+        statistics = result.statistics()
+        for p, s in enumerate(statistics):
+            bad = [key for key in STATISTIC_KEYS if not math.isfinite(s[key])]
+            if bad:
+                raise SimulationError(f"pantograph {p}: non-finite statistics {bad}")
+    except RUN_ERRORS as exc:
+        return error_record(job.run_id, job.parameters, _message(exc), time.perf_counter() - start)
+    return {
+        "run_id": job.run_id,
+        "parameters": job.parameters,
+        "status": "ok",
+        "error": None,
+        "wall_s": time.perf_counter() - start,
+        "pantographs": [{key: s[key] for key in STATISTIC_KEYS} for s in statistics],
+        "diagnostics": {key: result.diagnostics[key] for key in DIAGNOSTIC_KEYS},
+    }
+
+
+@contextlib.contextmanager
+def _cache_dir_set_to(folder: str) -> Iterator[None]:
+    """The model cache in ``folder`` for the block (a worker runs one task at a time)."""
+    before = os.environ.get("PANTOGYM_CACHE_DIR")
+    os.environ["PANTOGYM_CACHE_DIR"] = folder
+    try:
+        yield
+    finally:
+        if before is None:
+            del os.environ["PANTOGYM_CACHE_DIR"]
+        else:
+            os.environ["PANTOGYM_CACHE_DIR"] = before
+
+
+def build_basis(catenary: CatenaryConfig, model: str) -> Basis:
+    """Build the FE model of ``catenary`` (and its modal reduction for the modal model) into an empty
+    cache folder and return the files the cache wrote. Going through the cache itself, rather than
+    naming its files here, keeps their names and format the catenary package's alone. A catenary
+    that cannot be built gives no files: each of its runs then fails in :func:`run_job` with the
+    same error, and the error the local backend gives (the simulator checks its other arguments first)."""
+    with tempfile.TemporaryDirectory(prefix="pantogym-basis-") as folder, _cache_dir_set_to(folder):
+        try:
+            fe = build_catenary_model(catenary)
+            if model == "modal":
+                build_modal_catenary(fe)
+        except RUN_ERRORS:
+            return Basis()
+        return Basis(files={path.name: path.read_bytes() for path in sorted(Path(folder).glob("*.npz"))})
+
+
+def install_basis(basis: Basis) -> None:
+    """Put the basis files into this process's model cache (``cache_dir()``, the node's own disk)
+    where they are missing, atomically as the cache writes its own."""
+    folder = cache_dir()
+    for name, data in basis.files.items():
+        path = folder / name
+        if path.is_file():
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        partial = path.with_suffix(f".{os.getpid()}.tmp.npz")
+        partial.write_bytes(data)
+        os.replace(partial, path)
