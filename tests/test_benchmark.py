@@ -63,7 +63,7 @@ def test_a_controller_that_harms_is_flagged(tmp_path):
     assert all(e["raises_max"] and e["max_change_pct"] > 0 for e in episodes)
 
 
-def test_bad_methods_are_named(tmp_path):
+def test_bad_methods_are_named(tmp_path, monkeypatch):
     task = get_task("default")
     with pytest.raises(ValueError, match="unknown method 'nonsense'"):
         resolve_method("nonsense", task)
@@ -71,8 +71,18 @@ def test_bad_methods_are_named(tmp_path):
         resolve_method("no_such_module:factory", task)
     with pytest.raises(ValueError, match="has no callable 'missing'"):
         resolve_method("pantogym.controllers.base:missing", task)
-    with pytest.raises(ValueError, match="no runs in .* and no shipped policy 'td3-default'"):
+    # without runs an RL method falls back only on a policy the benchmark shipped (its benchmark.json)
+    import pantogym.benchmark.evaluation as evaluation
+
+    shelf = tmp_path / "policies"
+    monkeypatch.setattr(evaluation, "SHIPPED_POLICIES_DIR", shelf)
+    with pytest.raises(ValueError, match="no runs in .*, and no shipped policy 'td3-default'"):
         resolve_method("td3", task, runs_dir=tmp_path)
+    (shelf / "td3-default").mkdir(parents=True)
+    (shelf / "td3-default" / "config.json").write_text("{}")
+    with pytest.raises(ValueError, match="'td3-default' was shipped before the benchmark"):
+        resolve_method("td3", task, runs_dir=tmp_path)
+    monkeypatch.undo()
     # a policy is scored only on the plant it was trained for
     with pytest.raises(ValueError, match="was trained on pantogym/Pantograph-v1 .* not on task 'en50318-300'"):
         evaluate("en50318-300", ["ppo-default"], seeds=SEEDS)

@@ -4,7 +4,8 @@ A method is a classical controller by name (designed on the task's training seed
 :func:`pantogym.comparison.design_case`), a trained policy (a directory written by
 ``agents/train.py``, or a directory of such runs, one per training seed), an RL method's runs
 (a method config of ``pantogym/configs/agents/``) under ``runs_dir/<task>/<method>/seed-*`` (what
-``pantogym benchmark --train`` writes; the shipped ``<method>-<task>`` policy when there are none),
+``pantogym benchmark --train`` writes; when there are none, the ``<method>-<task>`` policy the benchmark shipped, with its
+``benchmark.json``),
 or a user's controller given as
 ``module:factory`` (``factory(plant: PlantInfo) -> Controller``; the factory's ``env_kwargs``
 attribute, if any, says what it observes). Every episode runs through
@@ -99,12 +100,15 @@ def resolve_method(spec: str, task: Task, runs_dir: str | Path = RUNS_DIR) -> li
         trained = Path(runs_dir) / task.name / spec
         if trained.is_dir() and any(trained.glob("seed-*/config.json")):
             return _policy_runs(spec, trained)
+        # a shipped policy stands in for the method's runs only if the benchmark shipped it (its
+        # benchmark.json): policies shipped before the benchmark under the same name are other runs
         shipped = SHIPPED_POLICIES_DIR / f"{spec}-{task.name}"
-        if (shipped / "config.json").is_file():
+        if (shipped / "config.json").is_file() and (shipped / "benchmark.json").is_file():
             return [_policy_run(spec, shipped)]
+        old = (shipped / "config.json").is_file()
+        why = f"{shipped.name!r} was shipped before the benchmark" if old else f"no shipped policy {shipped.name!r}"
         raise ValueError(
-            f"method {spec!r} on task {task.name!r}: no runs in {trained} and no shipped policy {shipped.name!r}; "
-            "train them first (pantogym benchmark --train)"
+            f"method {spec!r} on task {task.name!r}: no runs in {trained}, and {why}; train them first (pantogym benchmark --train)"
         )
     path = Path(spec)
     if path.is_dir() or (SHIPPED_POLICIES_DIR / spec).is_dir():
