@@ -23,6 +23,7 @@ nav:
   - Reinforcement learning: rl.md
   - The benchmark: benchmark.md
   - Parameter sweeps: sweeps.md
+  - Beyond one machine (Ray): scaling.md
   - Performance: performance.md
   - Configs: configs.md
   - API reference: api.md

@@ -279,7 +279,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     result = run_comparison(
         controllers=args.controllers or CONTROLLERS, speeds_kmh=args.speeds, catenaries=args.catenaries, actuators=args.actuators,
         n_seeds=args.n_seeds, seeds=args.seeds, dual=not args.no_dual, robustness=not args.no_robustness, workers=args.workers,
-        policies=policies, randomized_episodes=args.randomized_episodes,
+        policies=policies, randomized_episodes=args.randomized_episodes, backend=args.backend, address=args.address,
         progress=None if args.json else progress,
     )  # fmt: skip
     rows = result["rows"]
@@ -328,9 +328,10 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     if args.train and not args.report_only:
         to_train = [m for m in methods if m in RL_METHODS]
         train_runs(to_train, tasks, args.train_seeds, runs_dir=args.runs_dir, total_timesteps=args.total_timesteps,
-                   workers=args.workers, progress=progress)  # fmt: skip
+                   workers=args.workers, progress=progress, backend=args.backend, address=args.address)  # fmt: skip
     if not args.report_only:
-        run_benchmark(methods, tasks, seeds=args.seeds, runs_dir=args.runs_dir, out=args.out, workers=args.workers, progress=progress)
+        run_benchmark(methods, tasks, seeds=args.seeds, runs_dir=args.runs_dir, out=args.out, workers=args.workers, progress=progress,
+                      backend=args.backend, address=args.address)  # fmt: skip
     stored = boards.load_results(args.out)
     if not stored:
         raise ValueError(f"--out {args.out}: no results under {os.path.join(args.out, 'runs')} to report")
@@ -525,6 +526,14 @@ def _bench_soak(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_backend_arguments(parser: argparse.ArgumentParser, workers: str) -> None:
+    """--backend and --address, as every command that runs many jobs takes them (pantogym.pool)."""
+    parser.add_argument("--backend", choices=["local", "ray"], default="local", help=f"local worker processes (default) or Ray ({workers})")
+    parser.add_argument(
+        "--address", default=None, help="Ray cluster to join (auto, HOST:6379, ray://HOST:10001); default: start a local one"
+    )
+
+
 def _add_model_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--model",
@@ -616,6 +625,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="directories of trained policies (agents/train.py) to add (default: the shipped ones, pantogym/policies/)",
     )
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes running the cases (default: one per core)")
+    _add_backend_arguments(p, "a task per case; --workers: the CPUs of a local instance")
     p.add_argument("--out", help="directory for comparison.json, comparison.md and the figures")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     p.set_defaults(func=_cmd_compare)
@@ -639,6 +649,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ship", action="store_true", help="copy each RL method's median run to pantogym/policies/<method>-<task>")
     p.add_argument("--report-only", action="store_true", help="evaluate nothing: rebuild the leaderboards and figures from --out")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: one per core)")
+    _add_backend_arguments(p, "a task per training run or evaluation; --workers: the CPUs of a local instance")
     p.add_argument("--json", action="store_true", help="print the leaderboard as JSON")
     p.set_defaults(func=_cmd_benchmark)
 
@@ -659,9 +670,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pantographs", type=int, default=1, help="number of pantographs where not swept")
     p.add_argument("--spacing", type=float, default=200.0, help="spacing between pantographs in m where not swept")
     _add_model_argument(p)
-    p.add_argument("--backend", choices=["local", "ray"], default="local", help="local worker processes (default) or Ray")
     p.add_argument("--workers", type=int, default=1, help="local worker processes, or CPUs of the local Ray instance (default 1)")
-    p.add_argument("--address", default=None, help="Ray cluster to join (auto, HOST:6379, ray://HOST:10001); default: start a local one")
+    _add_backend_arguments(p, "a task per run")
     p.add_argument("--max-retries", type=int, default=3, help="attempts after a worker process died (default 3)")
     p.add_argument("--retry-errors", action="store_true", help="rerun the runs the run log holds as errors")
     p.add_argument("--out", required=True, help="output folder: runs.jsonl (resumed from), sweep.json, sweep.csv, sweep.parquet")

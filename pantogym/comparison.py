@@ -28,6 +28,7 @@ from .controllers.pid import PIDController, PIDGains
 from .controllers.policy import SHIPPED_POLICIES_DIR, SB3Policy
 from .controllers.residual import BaseDesign
 from .metrics import FORCE_BANDS_HZ, band_shares
+from .pool import check_backend, map_jobs
 from .simulator import SimulationError
 
 __all__ = [
@@ -538,34 +539,6 @@ def _run_job(job: tuple) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
     return label, case_rows, record
 
 
-def map_jobs(
-    function: Callable[[Any], Any], jobs: Sequence[Any], workers: int, *, progress: Callable[[Any], None] | None = None,
-    start_order: Sequence[int] | None = None,
-) -> list[Any]:  # fmt: skip
-    """``[function(job) for job in jobs]``, in ``workers`` processes when more than one (started in
-    ``start_order``: the longest first); ``progress`` is called with each result, in the jobs' order.
-    ``function`` must be a top-level function (worker processes import it)."""
-    if workers <= 1:
-        done = []
-        for job in jobs:
-            done.append(function(job))
-            if progress:
-                progress(done[-1])
-        return done
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    # spawn: numba's threading layer is not safe across fork
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        submitted = {i: pool.submit(function, jobs[i]) for i in (start_order if start_order is not None else range(len(jobs)))}
-        done = []
-        for i in range(len(jobs)):
-            done.append(submitted[i].result())
-            if progress:
-                progress(done[-1])
-    return done
-
-
 def check_evaluation_seeds(seeds: Sequence[int]) -> tuple[int, ...]:
     """A user's evaluation seeds as a tuple of ints: at least one, each a non-negative integer,
     no repeats, none of the ``TRAINING_SEEDS`` (the designs are tuned on those)."""
@@ -602,6 +575,8 @@ def run_comparison(
     workers: int = 1,
     policies: Sequence[str] = (),
     progress: Callable[[str], None] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """The whole comparison. Returns {"rows": [...], "cases": {...}, "traces": {...}}: one row per
     controller, case and pantograph (the robustness block on the default case, the dual case at
@@ -610,8 +585,10 @@ def run_comparison(
     PantographRandomized-v1 drawn by evaluation seeds). Evaluation seeds: the first ``n_seeds`` of
     ``EVALUATION_SEEDS`` (and the first ``randomized_episodes`` for the drawn plants), or the
     user's ``seeds`` for every block (each row records its seeds). ``workers`` > 1 runs the cases
-    in that many processes (the results do not depend on it). ``policies``: directories of trained
-    policies (agents/train.py), each evaluated on the case it was trained on."""
+    in that many processes, ``backend="ray"`` as Ray tasks (on the cluster at ``address``; see
+    :func:`pantogym.pool.run_jobs`); the results depend on neither. ``policies``: directories of
+    trained policies (agents/train.py), each evaluated on the case it was trained on."""
+    check_backend(backend, workers, address, 0, caller="run_comparison")
     unknown = sorted(set(controllers) - set(DESIGNS))
     if unknown:
         raise ValueError(f"unknown controllers {unknown}; choose from {list(DESIGNS)}")
@@ -629,6 +606,12 @@ def run_comparison(
     else:
         seeds = randomized_seeds = check_evaluation_seeds(seeds)
     controllers = tuple(controllers)
+    # What a case needs on a Ray worker: the catenaries, pantographs and actuators by name (the
+    # installed package's, or the driver's $PANTOGYM_CONFIG_DIR, which the pool sends); the policies'
+    # directories (the pool sends them). Not sent: the catenary models, which each machine builds
+    # into its own cache on its first case of a catenary [A: a case designs and runs minutes of
+    # episodes on at most two catenaries, so one build per machine and catenary costs little against
+    # sending the files].
     jobs = [("pantogym/Pantograph-v1", c, v, a, None, {}, ()) for a in actuators for c in catenaries for v in speeds_kmh]
     if dual:
         for controlled in ("all", "trailing"):
@@ -638,7 +621,8 @@ def run_comparison(
     jobs = [(*job[:6], controllers, seeds, trace_case, tuple(str(p) for p in policies), job[6]) for job in jobs]
     # the longest case (the robustness block) starts first; the results keep the jobs' order
     first = sorted(range(len(jobs)), key=lambda i: jobs[i][4] is None and not jobs[i][-1])
-    done = map_jobs(_run_job, jobs, workers, progress=(lambda out: progress(out[0])) if progress else None, start_order=first)
+    done = map_jobs(_run_job, jobs, workers, progress=(lambda out: progress(out[0])) if progress else None, start_order=first,
+                    backend=backend, address=address, files=policies if backend == "ray" else ())  # fmt: skip
     rows: list[dict[str, Any]] = []
     cases: dict[str, Any] = {}
     traces: dict[str, Any] = {}

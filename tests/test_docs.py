@@ -26,7 +26,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from pantogym import plotting  # noqa: E402
 
 # extras a block may need; without one installed, that file's blocks are skipped, not failed
-OPTIONAL_MODULES = ("torch", "stable_baselines3", "control")
+OPTIONAL_MODULES = ("torch", "stable_baselines3", "control", "ray", "tree")  # tree: dm-tree, one of RLlib's dependencies
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC_FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]

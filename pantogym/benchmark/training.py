@@ -160,10 +160,13 @@ def resolve_args(given: dict[str, Any]) -> Args:
     return args
 
 
-def parse_args(argv: list[str] | None = None) -> Args:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for f in dataclasses.fields(Args):
-        if f.name in ("hyperparameters", "env_kwargs"):
+def dataclass_arguments(cls: type, description: str, skip: tuple[str, ...] = ()) -> argparse.ArgumentParser:
+    """A parser with a ``--flag`` for each field of the dataclass ``cls`` but ``skip`` (fields of type
+    int, float, str, bool or tuple[int, ...]); every default is None, so that only the flags given
+    come back (``{k: v for k, v in vars(parsed).items() if v is not None}``)."""
+    parser = argparse.ArgumentParser(description=description)
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
             continue
         flag = "--" + f.name.replace("_", "-")
         if f.type == "bool":
@@ -172,6 +175,11 @@ def parse_args(argv: list[str] | None = None) -> Args:
             parser.add_argument(flag, type=int, nargs="+", default=None)
         else:
             parser.add_argument(flag, type={"int": int, "str": str, "float": float}[f.type], default=None)
+    return parser
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    parser = dataclass_arguments(Args, __doc__.splitlines()[0], skip=("hyperparameters", "env_kwargs"))
     return resolve_args({k: v for k, v in vars(parser.parse_args(argv)).items() if v is not None})
 
 
@@ -211,9 +219,11 @@ def evaluate_policy_on(
 class EvaluationCallback(BaseCallback):
     """Evaluate on held-out seeds every ``every`` steps; keep the learning curve and the best model."""
 
-    def __init__(self, args: Args, out: Path, started: float, base: BaseDesign | None) -> None:
+    def __init__(
+        self, args: Args, out: Path, started: float, base: BaseDesign | None, on_evaluation: Callable[[dict[str, float]], None] | None
+    ) -> None:  # fmt: skip
         super().__init__()
-        self.args, self.out, self.started, self.base = args, out, started, base
+        self.args, self.out, self.started, self.base, self.on_evaluation = args, out, started, base, on_evaluation
         self.curve: list[dict[str, float]] = []
         self.best = -np.inf
         self.next_at = 0
@@ -235,6 +245,8 @@ class EvaluationCallback(BaseCallback):
             self.model.save(self.out / "best_model.zip")
             if normalizer is not None:
                 normalizer.save(str(self.out / "best_vecnormalize.pkl"))
+        if self.on_evaluation is not None:
+            self.on_evaluation(row)
         return row
 
     def _on_step(self) -> bool:
@@ -244,7 +256,10 @@ class EvaluationCallback(BaseCallback):
         return True
 
 
-def train(args: Args) -> dict[str, Any]:
+def train(args: Args, on_evaluation: Callable[[dict[str, float]], None] | None = None) -> dict[str, Any]:
+    """Train as ``args`` say (see the module docstring) and return the summary; ``on_evaluation`` is
+    called with each evaluation's row of the learning curve (timesteps, wall_s, return, sigma) as it
+    is made, the best model saved already (a hyperparameter search reports them)."""
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seed_everything(args.seed, args.torch_threads)
@@ -270,7 +285,7 @@ def train(args: Args) -> dict[str, Any]:
     )  # fmt: skip
     passive = evaluate_policy_on(args.env_id, args.env_kwargs, PassiveController, args.eval_seeds)
     started = time.perf_counter()
-    callbacks = [EvaluationCallback(args, out, started, base)]
+    callbacks = [EvaluationCallback(args, out, started, base, on_evaluation)]
     if args.checkpoint_every:
         every = max(1, args.checkpoint_every // args.n_envs)  # CheckpointCallback counts vector steps
         callbacks.append(CheckpointCallback(every, str(out / "checkpoints"), name_prefix="model", save_vecnormalize=args.normalize))

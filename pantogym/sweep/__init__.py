@@ -9,11 +9,11 @@ processes or on Ray (``pip install 'pantogym[ray]'``); a tidy table and heat map
     result = sweep("out", grid={"catenary.contact_wire.tension_n": [18e3, 21e3, 24e3], "speed_kmh": [250, 300]})
 
 Modules: :mod:`~pantogym.sweep.spec` (the parameter space), :mod:`~pantogym.sweep.run` (one run),
-:mod:`~pantogym.sweep.backends` (local processes, Ray), :mod:`~pantogym.sweep.table` (run log and
-table), :mod:`~pantogym.sweep.driver` (the sweep), :mod:`~pantogym.sweep.plot` (heat maps).
+:mod:`~pantogym.sweep.table` (run log and table), :mod:`~pantogym.sweep.driver` (the sweep),
+:mod:`~pantogym.sweep.plot` (heat maps); the runs go through :mod:`pantogym.pool` (local processes, Ray).
 """
 
-from .backends import BACKENDS
+from ..pool import BACKENDS
 from .driver import SweepResult, run_sweep, sweep
 from .plot import plot_heatmap
 from .spec import CONFIG_ROOTS, RUN_PARAMETERS, Point, SweepError, SweepSpec, parameter_type, parse_grid, parse_random

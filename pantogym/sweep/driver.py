@@ -10,9 +10,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..config import CatenaryConfig, ConfigError, DisturbanceConfig, PantographConfig
-from .backends import BACKENDS, run_local, run_ray
-from .run import Job, error_record
+from ..config import CatenaryConfig, ConfigError, DisturbanceConfig, PantographConfig, config_hash
+from ..pool import BACKENDS, run_jobs
+from .run import Job, build_basis, error_record, run_job
 from .spec import SweepError, SweepSpec
 from .table import RunLog, table_columns, table_rows, write_table
 
@@ -113,10 +113,16 @@ def run_sweep(
 
     for record in refused:
         on_record(record)
-    if backend == "local":
-        run_local(list(jobs.values()), on_record, workers=workers, max_retries=max_retries)
-    else:
-        run_ray(list(jobs.values()), on_record, workers=workers, max_retries=max_retries, address=address, runtime_env=runtime_env)
+    # with Ray, each distinct catenary's model files (the FE model and, for the modal model, its
+    # reduction) are built once per sweep by a task and sent from the object store to the runs on
+    # it, which put them into their node's cache (cache_dir() is each machine's own); a run whose
+    # worker died on every attempt becomes an error row
+    run_jobs(
+        run_job, list(jobs.values()), lambda _, record: on_record(record), backend=backend, workers=workers, address=address,
+        runtime_env=runtime_env, max_retries=max_retries,
+        shared=lambda job: ((config_hash(job.catenary), job.model), build_basis, (job.catenary, job.model)),
+        worker_died=lambda job, message: error_record(job.run_id, job.parameters, message),
+    )  # fmt: skip
     rows = table_rows(spec.points, records, spec.parameter_names)
     columns = table_columns(spec.parameter_names)
     files = write_table(rows, columns, folder)
