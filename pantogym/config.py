@@ -42,6 +42,10 @@ __all__ = [
     "DisturbanceConfig",
     "DISTURBANCE_SWITCHES",
     "load_disturbances",
+    "NeighbourConfig",
+    "SharedSupports",
+    "NeighbourTrain",
+    "load_neighbour",
     "CONFIG_KINDS",
     "config_dirs",
     "shipped_config_dir",
@@ -755,11 +759,77 @@ class DisturbanceConfig:
 
 
 # ----------------------------------------------------------------------------------------------
+# A neighbouring track: a second catenary hung from the same supports, with a train of its own
+# ----------------------------------------------------------------------------------------------
+
+TRAIN_DIRECTIONS = ("same", "opposite")
+
+
+@dataclass(frozen=True)
+class SharedSupports:
+    """The support structures (portals, headspans) both tracks hang from at every inner support of
+    the section (the end supports are anchors). Each is one vertical degree of freedom: a mass on a
+    spring to the ground, carrying both tracks' messenger supports (a rigid messenger support sits
+    on it, an elastic one is a spring to it) and both tracks' steady arms (springs to it instead of
+    to the ground) [A: the structure's first vertical mode, with the same displacement at both
+    tracks' hanging points]. Statically the structure is regulated so that both catenaries hang at
+    their design heights [A: as installed lines are adjusted], so the tracks' static states are
+    their single-track ones; it changes the dynamics only."""
+
+    rigid: bool = _f(None, default=False, doc="true: the structures do not move and the two tracks are not coupled")
+    stiffness_n_per_m: float = _f(_positive, default=1.0e6, doc="vertical stiffness of each structure to the ground in N/m")
+    mass_kg: float = _f(_non_negative, default=0.0, doc="mass moving with each structure's vertical DOF in kg")
+
+
+@dataclass(frozen=True)
+class NeighbourTrain:
+    """The train on the neighbouring track. It runs the own train's pantograph config, passive [A:
+    the kernels share one pantograph model; a speed of its own changes only its aerodynamic
+    uplift, which is applied to it as an extra force]."""
+
+    direction: str = _f(None, default="opposite", doc='"same" as the own train (towards increasing x) or "opposite"')
+    speed_kmh: float | None = _f(_positive, default=None, doc="its speed in km/h (absent: the own train's)")
+    time_offset_s: float = _f(
+        None,
+        default=0.0,
+        doc="when its leading pantograph passes the section's first support in its direction of travel (x = 0 running "
+        "the same way, the last support running the opposite way), in s from the start of the pass (t = 0, the own "
+        "train's leading pantograph at its start); negative: earlier, it is then inside the section at t = 0",
+    )
+    n_pantographs: int = _f(_at_least_one, default=1, doc="its number of pantographs")
+    spacing_m: float = _f(_positive, default=200.0, doc="distance between its pantographs in m")
+
+    def _validate(self, where: str) -> None:
+        if self.direction not in TRAIN_DIRECTIONS:
+            raise ConfigError(f"{where}: train.direction: must be one of {TRAIN_DIRECTIONS}, got {self.direction!r}")
+
+
+@dataclass(frozen=True)
+class NeighbourConfig:
+    """A neighbouring track coupled to the own one through shared supports, and the train on it."""
+
+    name: str = _f(None, doc="short name")
+    description: str = _f(None, default="", doc="what this config describes and where it comes from")
+    catenary: str | None = _f(
+        None,
+        default=None,
+        doc="the neighbouring track's catenary config (name or path; absent: the own track's). Its supports, droppers "
+        "and FE stations must lie where the own track's do, and its damping be the same",
+    )
+    supports: SharedSupports = _f(None, default=SharedSupports())
+    train: NeighbourTrain = _f(None, default=NeighbourTrain())
+    source: str = _f(None, default="<code>", doc="file the config was loaded from")
+
+    def _validate(self) -> None:
+        self.train._validate(self.source)
+
+
+# ----------------------------------------------------------------------------------------------
 # Loading
 # ----------------------------------------------------------------------------------------------
 
 
-CONFIG_KINDS = ("catenary", "pantograph", "actuator", "disturbances")
+CONFIG_KINDS = ("catenary", "pantograph", "actuator", "disturbances", "neighbour")
 
 
 def shipped_config_dir() -> Path:
@@ -937,6 +1007,11 @@ def load_actuator(name_or_path: str | os.PathLike[str] | ActuatorConfig) -> Actu
 def load_disturbances(name_or_path: str | os.PathLike[str] | DisturbanceConfig) -> DisturbanceConfig:
     """Load and validate a disturbance config given by name, path, or as an already loaded config."""
     return _load(DisturbanceConfig, name_or_path, "disturbances")
+
+
+def load_neighbour(name_or_path: str | os.PathLike[str] | NeighbourConfig) -> NeighbourConfig:
+    """Load and validate a neighbouring-track config given by name, path, or as an already loaded config."""
+    return _load(NeighbourConfig, name_or_path, "neighbour")
 
 
 def config_hash(config: Any) -> str:
