@@ -59,6 +59,17 @@ DEFAULT_DT_S = {"exact": 5.0e-4, "modal": 1.0e-3}
 _PLANT_CACHE: dict[tuple, dict] = {}
 
 
+def _arrays_in(nested: tuple) -> list[np.ndarray]:
+    """The arrays in a nested tuple (the kernel's parameters)."""
+    found = []
+    for a in nested:
+        if isinstance(a, tuple):
+            found.extend(_arrays_in(a))
+        elif isinstance(a, np.ndarray):
+            found.append(a)
+    return found
+
+
 class SimulationError(RuntimeError):
     """The simulation cannot go on (non-finite state, singular system, end of the section)."""
 
@@ -384,53 +395,56 @@ class Simulator:
         self._slack = np.zeros(n_d, dtype=np.bool_)
         self._int_state = np.zeros(3, dtype=np.int64)
         self._diagnostics = np.zeros(4, dtype=np.int64)
-        pantograph_params = (pan.mass, pan.damping, self._p_effective_inverse, pan.static_force_n, pan.actuator_mass, self.start_x_m)
-        contact_geometry = (cat.station_x_m, cat.contact_dofs, self._contact_height_m, self._contact_slope, cat.contact_is_beam)
+        # the kernels take several wires, one per pantograph (pantograph_wire), on one station grid:
+        # here one wire, and every pantograph runs on it at the train's speed
+        velocity = np.full(n_p, self.speed_m_per_s)
+        pantograph_wire = np.zeros(n_p, dtype=np.int64)
+        pantograph_params = (
+            pan.mass, pan.damping, self._p_effective_inverse, pan.static_force_n, pan.actuator_mass, self.start_x_m, velocity,
+            pantograph_wire,
+        )  # fmt: skip
+        geometry = (cat.station_x_m, cat.contact_dofs[None], self._contact_height_m[None], self._contact_slope[None], cat.contact_is_beam)
         droppers = (cat.dropper_stiffness_n_per_m, cat.dropper_tension_n)
         broken = np.flatnonzero(cat.dropper_stiffness_n_per_m != self.design_catenary.dropper_stiffness_n_per_m)
         matrices = self._matrices(tuple(broken.tolist()))
+        *wire_loads, wire_load_dt = self._wire_load_arrays()
+        loads = (pantograph_load, *wire_loads)
+        scalars = np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, wire_load_dt])
         if self.modal is None:
-            n = cat.n_dofs
+            n = n_b = cat.n_dofs
             s_taut, damping_band = matrices
-            self._u, self._q1, self._q2 = np.zeros(n), np.zeros(n), np.zeros(n)
-            state = (
-                self._u, self._q1, self._q2, self._slack, np.zeros_like(s_taut), np.zeros(n_d, dtype=np.bool_),
-                np.zeros((n_p, 4, n)), np.full(n_p, -1, dtype=np.int64), self._int_state,
-                self._z, self._zv, self._za, self._force,
-            )  # fmt: skip
-            *wire_loads, wire_load_dt = self._wire_load_arrays()
-            params = (
-                s_taut, cat.mass_band, damping_band, cat.dropper_contact_dof, cat.dropper_messenger_dof, *droppers,
-                *contact_geometry, cat.support_contact_dof, *pantograph_params, pantograph_load, *wire_loads,
-                np.array([dt, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s, wire_load_dt]),
-            )  # fmt: skip
+            dropper_dofs = (cat.dropper_contact_dof, cat.dropper_messenger_dof)
+            support_dofs = cat.support_contact_dof
+            taut, model_params = s_taut, (cat.mass_band, damping_band)
             work = (np.zeros((3, n)),)
             self._kernel = advance_exact
         else:
             mod = self.modal
             n_b, n = mod.n_boundary, mod.n_dofs
             schur, damping_band, mode_d = matrices
-            *wire_loads, wire_load_dt = self._wire_load_arrays()
-            self._u, self._q1, self._q2 = np.zeros(n), np.zeros(n), np.zeros(n)
-            state = (
-                self._u, self._q1, self._q2, self._slack, np.zeros_like(schur), np.zeros(n_d, dtype=np.bool_),
-                np.zeros((n_p, 4, n_b)), np.full(n_p, -1, dtype=np.int64), self._int_state,
-                self._z, self._zv, self._za, self._force,
+            dropper_dofs = (mod.dropper_contact_dof, mod.dropper_messenger_dof)
+            support_dofs = mod.support_contact_dof
+            element_arrays = (
+                mod.element_segment, mod.element_boundary_dof, mod.element_boundary_shape, mod.element_mode_start,
+                mod.element_mode_count, mod.element_mode_shape, mod.element_residual,
             )  # fmt: skip
-            params = (
-                schur, mod.boundary_mass_band, damping_band, alpha + beta * mod.mode_eigenvalue, 1.0 / mode_d,
-                *mod.segment_layout(), mod.dropper_contact_dof, mod.dropper_messenger_dof, *droppers,
-                *contact_geometry, mod.element_segment, mod.element_boundary_dof, mod.element_boundary_shape,
-                mod.element_mode_start, mod.element_mode_count, mod.element_mode_shape, mod.element_residual,
-                mod.support_contact_dof, *pantograph_params, pantograph_load, *wire_loads,
-                np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, self.speed_m_per_s, wire_load_dt]),
+            taut = schur
+            model_params = (
+                mod.boundary_mass_band, damping_band, alpha + beta * mod.mode_eigenvalue, 1.0 / mode_d, *mod.segment_layout(),
+                *(a[None] for a in element_arrays),
             )  # fmt: skip
-            work = (np.zeros((6, n)), np.zeros((n_p, n_b)))
+            work = (np.zeros((5, n)), np.zeros((n_p, n_b)))
             self._kernel = advance_modal
+        self._u, self._q1, self._q2 = np.zeros(n), np.zeros(n), np.zeros(n)
+        state = (
+            self._u, self._q1, self._q2, self._slack, np.zeros_like(taut), np.zeros(n_d, dtype=np.bool_),
+            np.zeros((n_p, 4, n_b)), np.full(n_p, -1, dtype=np.int64), self._int_state,
+            self._z, self._zv, self._za, self._force,
+        )  # fmt: skip
+        params = (taut, (*dropper_dofs, *droppers), geometry, support_dofs, pantograph_params, loads, scalars, model_params)
         self._kernel_state = state
-        for a in params:  # shared, never written: read-only also lets environments share them between copies
-            if isinstance(a, np.ndarray):
-                a.flags.writeable = False
+        for a in _arrays_in(params):  # shared, never written: read-only also lets environments share them between copies
+            a.flags.writeable = False
         self._kernel_params = params
         self._kernel_work = work  # evolving scratch (the modal kernel keeps its right-hand side there)
         self._initial_values = [a.copy() for a in self._evolving_arrays()]
@@ -638,7 +652,7 @@ class Simulator:
         start = self.step_index if self.record else 0
         self._grow_records(start + n_steps)
         out = tuple(a[:, start : start + n_steps] for a in self._records)
-        status = self._kernel(n_steps, forces, *self._kernel_state, *self._kernel_params, *self._kernel_work, *out, self._diagnostics)
+        status = self._kernel(n_steps, forces, self._kernel_state, self._kernel_params, self._kernel_work, out, self._diagnostics)
         self._last_call_force = out[0]
         if status != STATUS_OK:
             what = "a non-finite state" if status == STATUS_NOT_FINITE else "a system that is not positive definite"

@@ -1,8 +1,16 @@
-"""Pieces shared by the exact and modal time-stepping kernels (numba, pure functions on arrays).
+"""The step shared by the exact and modal time-stepping kernels (numba, pure functions on arrays).
 
 Both kernels advance M a + C v + K u = f with implicit Newmark (average acceleration: beta = 1/4,
 gamma = 1/2): with a0 = 4/dt^2, a1 = 2/dt, a2 = 4/dt, the step solves
 S u+ = M q1 + C q2 + f with S = K + a1 C + a0 M, q1 = a0 u + a2 v + a and q2 = a1 u + v.
+
+:func:`advance_steps` is the one step skeleton: predict the pantographs, find the contact points,
+iterate on the slack-dropper set (factor, solve, contact forces, check the droppers), move the
+catenary and the pantographs on, record. What differs between the catenary models (the
+right-hand side, the wire's response at the contact points, the state update) it takes as njit
+functions, ``model_scratch``, ``begin_step``, ``contact_responses``, ``add_contact_responses`` and
+``advance_catenary``, with the model's own arrays in the last entry of the parameter tuple (see
+:mod:`.exact`, :mod:`.modal`). It is inlined into each model's kernel, so they are plain calls.
 """
 
 from __future__ import annotations
@@ -10,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .banded import band_ldl
+from .banded import band_ldl, band_ldl_solve
 
 STATUS_OK = 0
 STATUS_NOT_FINITE = 1
@@ -25,6 +33,55 @@ DIAG_MAX_SLACK_ITERATIONS = 3
 MAX_SLACK_ITERATIONS = 200
 MURTY_AFTER_ITERATIONS = 8
 CONTACT_TOLERANCE_N = 1e-9
+
+
+@njit(cache=True)
+def contact_shape(x, station_x, contact_dofs, w, is_beam, dofs_out, values_out, p):
+    """Element of x on wire ``w`` and the contact wire's shape functions there, into row ``p`` of
+    ``dofs_out``/``values_out``; returns (element, n_values). Indexed in place, not through views of
+    the wire's arrays: a view costs a reference count, at every step.
+
+    Before (or beyond) the section the wire is rigid at its design height 0: element -2, no values.
+    """
+    n_st = station_x.shape[0]
+    if x < station_x[0] or x > station_x[n_st - 1]:
+        return -2, 0
+    e = np.searchsorted(station_x, x, side="right") - 1
+    if e > n_st - 2:
+        e = n_st - 2
+    h = station_x[e + 1] - station_x[e]
+    xi = (x - station_x[e]) / h
+    if is_beam:
+        dofs_out[p, 0] = contact_dofs[w, e, 0]
+        dofs_out[p, 1] = contact_dofs[w, e, 1]
+        dofs_out[p, 2] = contact_dofs[w, e + 1, 0]
+        dofs_out[p, 3] = contact_dofs[w, e + 1, 1]
+        values_out[p, 0] = 1.0 - 3.0 * xi * xi + 2.0 * xi**3
+        values_out[p, 1] = h * (xi - 2.0 * xi * xi + xi**3)
+        values_out[p, 2] = 3.0 * xi * xi - 2.0 * xi**3
+        values_out[p, 3] = h * (xi**3 - xi * xi)
+        return e, 4
+    dofs_out[p, 0] = contact_dofs[w, e, 0]
+    dofs_out[p, 1] = contact_dofs[w, e + 1, 0]
+    values_out[p, 0] = 1.0 - xi
+    values_out[p, 1] = xi
+    return e, 2
+
+
+@njit(cache=True)
+def static_height_at(e, nv, values, p, contact_height, contact_slope, w, is_beam):
+    """Static height of wire ``w`` at a point with the shape-function values ``values[p]`` of
+    :func:`contact_shape`."""
+    if nv == 0:
+        return 0.0
+    if is_beam:
+        return (
+            values[p, 0] * contact_height[w, e]
+            + values[p, 1] * contact_slope[w, e]
+            + values[p, 2] * contact_height[w, e + 1]
+            + values[p, 3] * contact_slope[w, e + 1]
+        )
+    return values[p, 0] * contact_height[w, e] + values[p, 1] * contact_height[w, e + 1]
 
 
 @njit(cache=True)
@@ -244,3 +301,160 @@ def add_wire_loads(rhs_b, rhs_q, n_b, t, load_dt, series, rows, cols, values, zo
     while i < n:
         rhs_q[rows[i] - n_b] += values[i] * zone_load[cols[i]]
         i += 1
+
+
+# inlined (numba IR) into each model's kernel: the model's functions are then plain calls, not
+# values (a function passed on as a value is a pointer, which numba's on-disk cache cannot keep)
+@njit(cache=True, inline="always")
+def advance_steps(
+    model_scratch, begin_step, contact_responses, add_contact_responses, advance_catenary,
+    n_steps, actuator_force_n, state, params, work, out, diagnostics,
+):  # fmt: skip
+    """Advance ``n_steps`` physics steps of a catenary model with N pantographs; returns a STATUS_* code.
+
+    ``actuator_force_n`` (n_steps, n_p): the force of each pantograph's actuator at each step (N).
+
+    ``state`` = (u, q1, q2, slack, factor, factor_slack, columns, column_key, int_state, z, zv, za,
+    contact_force_n): the catenary's displacements and Newmark predictors (n,) (see
+    :func:`newmark_advance`), the slack droppers (n_d,), the LDL^T factor of the catenary's
+    effective matrix on its n_b solved DOFs and the slack set it was made for, each pantograph's
+    cached wire responses ``columns`` (n_p, 4, n_b) and what they were made for ``column_key``
+    (n_p,) (-1: nothing; the model's own key), ``int_state`` (3,) = (step counter: time =
+    counter * dt, 1 while ``factor`` is valid, the model's flag), the pantographs' displacements,
+    velocities, accelerations (n_p, n_m) and contact forces (n_p,).
+
+    ``params`` = (taut, droppers, geometry, support_dofs, pantographs, loads, scalars, model):
+
+    * ``taut`` (p + 1, n_b): the effective matrix with every dropper taut, lower band;
+    * ``droppers`` = (contact DOF, messenger DOF, stiffness, static tension), each (n_d,);
+    * ``geometry`` = (station_x (n_st,), contact_dofs (n_w, n_st, 2), contact_height (n_w, n_st),
+      contact_slope (n_w, n_st), is_beam): the contact wires on one station grid, their FE DOFs
+      (translation, rotation; -1: none) and static height and slope; every wire of one kind;
+    * ``support_dofs`` (n_s,): the contact-wire DOF at each support (-1: fixed), for the uplift;
+    * ``pantographs`` = (mass (n_m, n_m), damping, effective inverse, static force (n_m,), the
+      actuator's mass, start_x (n_p,) in m, velocity_m_per_s (n_p,), pantograph_wire (n_p,)):
+      pantograph p's contact point is at start_x[p] + velocity_m_per_s[p] t on wire
+      pantograph_wire[p] (a negative velocity runs towards decreasing x);
+    * ``loads`` = (pantograph_load (n_t, n_p, n_m) or no rows, the wire loads' series, rows, cols,
+      values) (see :func:`predict_pantographs`, :func:`add_wire_loads`);
+    * ``scalars`` = (dt_s, Rayleigh alpha_per_s, Rayleigh beta_s, contact_stiffness_n_per_m, wire
+      load sampling step in s);
+    * ``model``: the catenary model's own arrays (see its kernel).
+
+    ``work``: ``work[0]`` (>= 3, n) holds in rows 0-2 the right-hand side on the solved DOFs, the
+    same with the slack droppers' forces, and the solution; further rows and entries are the
+    model's. ``out`` = (force_out (n_p, n_steps), uplift_out (n_s, n_steps), head_out (n_p,
+    n_steps)): column ``i`` of each is written at step ``i``.
+
+    The model's functions take the model's arrays ``model`` = ``params[-1]``, ``work``, its
+    scratch and the contact points, and what else they need: ``model_scratch(model, work, n_p)``
+    the model's scratch arrays and its views of ``work`` (a tuple), made once per call; ``begin_step(t, coefficients, model,
+    work, scratch, contact, u, q1, q2, int_state, wire_loads, wire_load_dt, zone_load)`` the step's
+    slack-independent right-hand side (work row 0, with the wire loads at time t) and what the
+    contact points need; ``contact_responses(coefficients, model, work, scratch, contact, factor,
+    columns, column_key, z0, gap0, coupling)`` each pantograph's gap without contact force
+    ``gap0`` (from the solution in work row 2 and the pantographs' predicted heads ``z0``) and the
+    wire's compliance between contact points ``coupling`` (n_p, n_p); ``add_contact_responses(model,
+    work, scratch, contact, columns, force)`` the contact forces' response into work row 2;
+    ``advance_catenary(coefficients, model, work, scratch, contact, u, q1, q2, force)`` the move to
+    the new time from the solution. ``coefficients`` = (dt, a0, a1, a2, alpha, beta_r, gamma,
+    stiffness_factor); ``contact`` = (pantograph_wire, element (n_p,), n_values (n_p,), FE DOFs
+    (n_p, 4), shape values (n_p, 4), static height (n_p,)) of the contact points at the new time
+    (:func:`contact_shape`). Each gets only what it uses: numba counts the references of every
+    array passed to a function, at every call.
+    """
+    u, q1, q2, slack, factor, factor_slack, columns, column_key, int_state, z, zv, za, contact_force_n = state
+    taut, droppers, geometry, support_dofs, pantographs, loads, scalars, _ = params
+    dropper_c, dropper_m, dropper_k, dropper_t0 = droppers
+    station_x, contact_dofs, contact_height, contact_slope, is_beam = geometry
+    p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, start_x, velocity, pantograph_wire = pantographs
+    pantograph_load = loads[0]
+    force_out, uplift_out, head_out = out
+    dt = scalars[0]
+    alpha = scalars[1]
+    beta_r = scalars[2]
+    k_c = scalars[3]
+    a0 = 4.0 / (dt * dt)
+    a1 = 2.0 / dt
+    a2 = 4.0 / dt
+    gamma = a0 + a1 * alpha
+    stiffness_factor = 1.0 + a1 * beta_r
+    coefficients = (dt, a0, a1, a2, alpha, beta_r, gamma, stiffness_factor)
+    n_b = taut.shape[1]
+    n_d = dropper_c.shape[0]
+    n_p, n_m = z.shape
+    head = n_m - 1
+    rhs = work[0][0, :n_b]
+    rr = work[0][1, :n_b]
+    solution = work[0][2, :n_b]
+    trial = np.empty(n_d, dtype=np.bool_)
+    new_slack = np.empty(n_d, dtype=np.bool_)
+    dofs = np.empty((n_p, 4), dtype=np.int64)
+    values = np.zeros((n_p, 4))
+    n_values = np.zeros(n_p, dtype=np.int64)
+    elements = np.zeros(n_p, dtype=np.int64)
+    static_height = np.zeros(n_p)
+    contact = (pantograph_wire, elements, n_values, dofs, values, static_height)
+    model = params[7]
+    wire_loads = loads[1:]
+    wire_load_dt = scalars[4]
+    scratch = model_scratch(model, work, n_p)
+    z0 = np.zeros((n_p, n_m))
+    head_compliance = np.zeros(n_p)
+    gap0 = np.zeros(n_p)
+    coupling = np.zeros((n_p, n_p))
+    force = np.zeros(n_p)
+    zone_load = np.empty(loads[1].shape[1])
+    for p in range(n_p):
+        head_compliance[p] = p_effective_inverse[head, head]
+
+    for step in range(n_steps):
+        k_step = int_state[0] + 1
+        t = k_step * dt
+        predict_pantographs(
+            z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n[step], pantograph_load,
+            k_step, a0, a1, a2, z0,
+        )  # fmt: skip
+        for p in range(n_p):
+            w = pantograph_wire[p]
+            e, nv = contact_shape(start_x[p] + velocity[p] * t, station_x, contact_dofs, w, is_beam, dofs, values, p)
+            n_values[p] = nv
+            elements[p] = e
+            static_height[p] = static_height_at(e, nv, values, p, contact_height, contact_slope, w, is_beam)
+        begin_step(t, coefficients, model, work, scratch, contact, u, q1, q2, int_state, wire_loads, wire_load_dt, zone_load)
+
+        # The slack set: solve with a trial set, check every dropper, until they agree.
+        for d in range(n_d):
+            trial[d] = slack[d]
+        converged = False
+        iterations = 0
+        while iterations < MAX_SLACK_ITERATIONS:
+            iterations += 1
+            positive, refactored = ensure_factor(
+                int_state, factor_slack, trial, taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics
+            )
+            if not positive:
+                return STATUS_NOT_POSITIVE_DEFINITE
+            if refactored:
+                column_key[:] = -1
+            rr[:] = rhs
+            add_slack_forces(rr, trial, dropper_c, dropper_m, dropper_k, dropper_t0, beta_r, q2)
+            band_ldl_solve(factor, rr, solution)
+            contact_responses(coefficients, model, work, scratch, contact, factor, columns, column_key, z0, gap0, coupling)
+            solve_contact(gap0, coupling, head_compliance, k_c, force)
+            add_contact_responses(model, work, scratch, contact, columns, force)
+            if check_droppers(
+                solution, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations
+            ):
+                converged = True
+                break
+        count_iterations(diagnostics, iterations, converged)
+
+        advance_catenary(coefficients, model, work, scratch, contact, u, q1, q2, force)
+        slack[:] = trial
+        finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
+        record_step(step, force, z, u, support_dofs, contact_force_n, force_out, head_out, uplift_out)
+        int_state[0] = k_step
+        if not finite:
+            return STATUS_NOT_FINITE
+    return STATUS_OK

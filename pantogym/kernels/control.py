@@ -48,7 +48,7 @@ P_FRAME_MASS = 0  # index of the frame mass the observation reports
 P_FILTERED_REWARD = 1  # 1: the reward sees the 20 Hz low-passed force, 0: the raw force
 P_STATE_BLOCK = 2  # after the measured block: 0 nothing, 1 every pantograph mass, 2 those and the catenary's state
 N_INT_PARAMS = 3
-# the simulator state's fixed slots (same in both kernels' argument lists)
+# the simulator state's fixed slots (the same in both kernels' state tuple, see common.advance_steps)
 SIM_INT_STATE, SIM_Z, SIM_ZV, SIM_FORCE = 8, 9, 10, 12
 N_MEASURED = 9  # measured entries per controlled pantograph, before the preview
 N_TRAIN_BUS_MEASURED = 6  # the pantograph ahead's measured block now: its entries 0-5 (speed and span phase are not its own)
@@ -64,12 +64,12 @@ def _advance_overload(n_steps, forces, sim_state, sim_params, sim_work, out, dia
     if len(sim_work) == 2:
 
         def modal(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics):
-            return advance_modal(n_steps, forces, *sim_state, *sim_params, *sim_work, *out, diagnostics)
+            return advance_modal(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics)
 
         return modal
 
     def exact(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics):
-        return advance_exact(n_steps, forces, *sim_state, *sim_params, *sim_work, *out, diagnostics)
+        return advance_exact(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics)
 
     return exact
 

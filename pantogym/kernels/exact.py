@@ -16,257 +16,115 @@ pantographs:
   plus damping, would be negative: with that rule the dropper force is continuous at the switch
   and the implicit step has exactly one solution.
 
+The step itself is :func:`.common.advance_steps`; this module holds the full model's parts of it.
 Pure functions on arrays: no globals, no Python objects. See :mod:`pantogym.simulator` for the
 meaning of each array; status codes are ``STATUS_*`` of :mod:`.common`.
 """
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
-from .banded import band_ldl_solve, band_ldl_solve_many, band_symmetric_matvec2
-from .common import (
-    MAX_SLACK_ITERATIONS,
-    STATUS_NOT_FINITE,
-    STATUS_NOT_POSITIVE_DEFINITE,
-    STATUS_OK,
-    add_slack_forces,
-    add_wire_loads,
-    check_droppers,
-    count_iterations,
-    ensure_factor,
-    newmark_advance,
-    predict_pantographs,
-    record_step,
-    solve_contact,
-    update_pantographs,
-)
+from .banded import band_ldl_solve_many, band_symmetric_matvec2
+from .common import add_wire_loads, advance_steps, newmark_advance
 
 
 @njit(cache=True)
-def contact_shape(x, station_x, contact_dofs, is_beam, dofs_out, values_out):
-    """Element of x and the contact wire's shape functions there; returns (element, n_values).
-
-    Before (or beyond) the section the wire is rigid at its design height 0: element -2, no values.
-    """
-    n_st = station_x.shape[0]
-    if x < station_x[0] or x > station_x[n_st - 1]:
-        return -2, 0
-    e = np.searchsorted(station_x, x, side="right") - 1
-    if e > n_st - 2:
-        e = n_st - 2
-    h = station_x[e + 1] - station_x[e]
-    xi = (x - station_x[e]) / h
-    if is_beam:
-        dofs_out[0] = contact_dofs[e, 0]
-        dofs_out[1] = contact_dofs[e, 1]
-        dofs_out[2] = contact_dofs[e + 1, 0]
-        dofs_out[3] = contact_dofs[e + 1, 1]
-        values_out[0] = 1.0 - 3.0 * xi * xi + 2.0 * xi**3
-        values_out[1] = h * (xi - 2.0 * xi * xi + xi**3)
-        values_out[2] = 3.0 * xi * xi - 2.0 * xi**3
-        values_out[3] = h * (xi**3 - xi * xi)
-        return e, 4
-    dofs_out[0] = contact_dofs[e, 0]
-    dofs_out[1] = contact_dofs[e + 1, 0]
-    values_out[0] = 1.0 - xi
-    values_out[1] = xi
-    return e, 2
+def _scratch(model, work, n_p):
+    """The full model's views of ``work``: the right-hand side and the solution (made once per call:
+    a view costs a reference count)."""
+    return work[0][0], work[0][2]
 
 
 @njit(cache=True)
-def static_height_at(e, nv, values, contact_height, contact_slope, is_beam):
-    """Static contact-wire height at a point with the shape-function values of :func:`contact_shape`."""
-    if nv == 0:
-        return 0.0
-    if is_beam:
-        return (
-            values[0] * contact_height[e]
-            + values[1] * contact_slope[e]
-            + values[2] * contact_height[e + 1]
-            + values[3] * contact_slope[e + 1]
-        )
-    return values[0] * contact_height[e] + values[1] * contact_height[e + 1]
+def _begin_step(t, coefficients, model, work, scratch, contact, u, q1, q2, int_state, wire_loads, wire_load_dt, zone_load):
+    """The slack-independent right-hand side M q1 + C q2 + wire loads at time ``t``, into work row 0."""
+    wire_load_series, wire_load_rows, wire_load_cols, wire_load_values = wire_loads
+    mass_band, damping_band = model
+    r = scratch[0]
+    band_symmetric_matvec2(mass_band, q1, damping_band, q2, r)
+    add_wire_loads(r, r, r.shape[0], t, wire_load_dt, wire_load_series, wire_load_rows, wire_load_cols, wire_load_values, zone_load)
 
 
 @njit(cache=True)
-def advance_exact(
-    n_steps,
-    actuator_force_n,
-    # catenary state: displacements and the Newmark predictors (see common.newmark_advance)
-    u,
-    q1,
-    q2,
-    slack,
-    factor,
-    factor_slack,
-    columns,
-    column_element,
-    int_state,
-    # pantograph state
-    z,
-    zv,
-    za,
-    contact_force_n,
-    # catenary parameters
-    s_taut,
-    mass_band,
-    damping_band,
-    dropper_c,
-    dropper_m,
-    dropper_k,
-    dropper_t0,
-    station_x,
-    contact_dofs,
-    contact_height,
-    contact_slope,
-    is_beam,
-    support_dofs,
-    # pantograph parameters
-    p_mass,
-    p_damping,
-    p_effective_inverse,
-    p_static_force,
-    actuator_mass,
-    start_x,
-    # disturbances: loads on the pantograph masses per step, distributed wire loads (see common)
-    pantograph_load,
-    wire_load_series,
-    wire_load_rows,
-    wire_load_cols,
-    wire_load_values,
-    # scalars: dt_s, Rayleigh beta_s, contact_stiffness_n_per_m, speed_m_per_s, wire load sampling step in s
-    scalars,
-    # work arrays and outputs
-    work,
-    force_out,
-    uplift_out,
-    head_out,
-    diagnostics,
-):
-    """Advance ``n_steps`` physics steps; ``actuator_force_n`` (n_steps, n_p) is the force of each
-    pantograph's actuator at each step (N). Returns a STATUS_* code.
-
-    ``int_state[0]`` is the step counter (time = counter * dt), ``int_state[1]`` is 1 while
-    ``factor`` holds the LDL^T factor for ``factor_slack``. Outputs are written to column ``i`` of
-    ``force_out`` (n_p, n_steps), ``uplift_out`` (n_supports, n_steps), ``head_out`` (n_p, n_steps).
-    """
-    dt = scalars[0]
-    beta_r = scalars[1]
-    k_c = scalars[2]
-    speed = scalars[3]
-    wire_load_dt = scalars[4]
-    a0 = 4.0 / (dt * dt)
-    a1 = 2.0 / dt
-    a2 = 4.0 / dt
-    stiffness_factor = 1.0 + a1 * beta_r
-    n = u.shape[0]
-    n_d = dropper_c.shape[0]
-    n_p, n_m = z.shape
-    head = n_m - 1
-    r = work[0]
-    rr = work[1]
-    ubar = work[2]
-    trial = np.empty(n_d, dtype=np.bool_)
-    new_slack = np.empty(n_d, dtype=np.bool_)
-    cdofs = np.empty((n_p, 4), dtype=np.int64)
-    cvals = np.zeros((n_p, 4))
-    n_cv = np.zeros(n_p, dtype=np.int64)
-    elements = np.zeros(n_p, dtype=np.int64)
-    static_height = np.zeros(n_p)
-    z0 = np.zeros((n_p, n_m))
-    head_compliance = np.zeros(n_p)
-    gap0 = np.zeros(n_p)
-    coupling = np.zeros((n_p, n_p))
-    force = np.zeros(n_p)
-    zone_load = np.empty(wire_load_series.shape[1])
+def _contact_responses(coefficients, model, work, scratch, contact, factor, columns, column_element, z0, gap0, coupling):
+    """The wire's response to unit contact forces (S^-1 N, cached per element of each pantograph),
+    the gaps without contact force and the compliances between the contact points."""
+    _, elements, n_cv, cdofs, cvals, static_height = contact
+    ubar = scratch[1]
+    n_p, head = z0.shape[0], z0.shape[1] - 1
     for p in range(n_p):
-        head_compliance[p] = p_effective_inverse[head, head]
+        old = column_element[p]
+        if old != elements[p]:
+            # Into the next element, its left node is the old one's right node (moving forward);
+            # into the previous one, its right node is the old one's left node: keep those columns.
+            half = n_cv[p] // 2
+            forward = old >= 0 and elements[p] == old + 1
+            backward = old >= 0 and elements[p] == old - 1
+            first = half if forward else 0
+            last = half if backward else n_cv[p]
+            unit = columns[p]
+            if forward:
+                unit[:half, :] = unit[half : 2 * half, :]
+            elif backward:
+                unit[half : 2 * half, :] = unit[:half, :]
+            unit[first:last, :] = 0.0
+            for j in range(first, last):
+                if cdofs[p, j] >= 0:
+                    unit[j, cdofs[p, j]] = 1.0
+            band_ldl_solve_many(factor, unit[first:last], unit[first:last])
+            column_element[p] = elements[p]
+    for p in range(n_p):
+        w = 0.0
+        for j in range(n_cv[p]):
+            if cdofs[p, j] >= 0:
+                w += cvals[p, j] * ubar[cdofs[p, j]]
+        gap0[p] = z0[p, head] - static_height[p] - w
+        for q in range(n_p):
+            s = 0.0
+            for i in range(n_cv[p]):
+                dof = cdofs[p, i]
+                if dof < 0:
+                    continue
+                for j in range(n_cv[q]):
+                    s += cvals[p, i] * cvals[q, j] * columns[q, j, dof]
+            coupling[p, q] = s
 
-    for step in range(n_steps):
-        k_step = int_state[0] + 1
-        t = k_step * dt
-        # The slack-independent right-hand side.
-        band_symmetric_matvec2(mass_band, q1, damping_band, q2, r)
-        add_wire_loads(r, r, n, t, wire_load_dt, wire_load_series, wire_load_rows, wire_load_cols, wire_load_values, zone_load)
-        predict_pantographs(
-            z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n[step], pantograph_load,
-            k_step, a0, a1, a2, z0,
-        )  # fmt: skip
-        for p in range(n_p):
-            e, nv = contact_shape(start_x[p] + speed * t, station_x, contact_dofs, is_beam, cdofs[p], cvals[p])
-            n_cv[p] = nv
-            elements[p] = e
-            static_height[p] = static_height_at(e, nv, cvals[p], contact_height, contact_slope, is_beam)
 
-        for d in range(n_d):
-            trial[d] = slack[d]
-        converged = False
-        iterations = 0
-        while iterations < MAX_SLACK_ITERATIONS:
-            iterations += 1
-            positive, refactored = ensure_factor(
-                int_state, factor_slack, trial, s_taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics
-            )
-            if not positive:
-                return STATUS_NOT_POSITIVE_DEFINITE
-            if refactored:
-                column_element[:] = -1
-            rr[:] = r
-            add_slack_forces(rr, trial, dropper_c, dropper_m, dropper_k, dropper_t0, beta_r, q2)
-            band_ldl_solve(factor, rr, ubar)
-            # Wire response to unit contact forces, cached per element of each pantograph.
-            for p in range(n_p):
-                if column_element[p] != elements[p]:
-                    # The new element's left node is the old one's right node: keep its columns.
-                    half = n_cv[p] // 2
-                    reuse = column_element[p] >= 0 and elements[p] == column_element[p] + 1
-                    first = half if reuse else 0
-                    unit = columns[p]
-                    if reuse:
-                        unit[:half, :] = unit[half : 2 * half, :]
-                    unit[first : n_cv[p], :] = 0.0
-                    for j in range(first, n_cv[p]):
-                        if cdofs[p, j] >= 0:
-                            unit[j, cdofs[p, j]] = 1.0
-                    band_ldl_solve_many(factor, unit[first : n_cv[p]], unit[first : n_cv[p]])
-                    column_element[p] = elements[p]
-            for p in range(n_p):
-                w = 0.0
-                for j in range(n_cv[p]):
-                    if cdofs[p, j] >= 0:
-                        w += cvals[p, j] * ubar[cdofs[p, j]]
-                gap0[p] = z0[p, head] - static_height[p] - w
-                for q in range(n_p):
-                    s = 0.0
-                    for i in range(n_cv[p]):
-                        dof = cdofs[p, i]
-                        if dof < 0:
-                            continue
-                        for j in range(n_cv[q]):
-                            s += cvals[p, i] * cvals[q, j] * columns[q, j, dof]
-                    coupling[p, q] = s
-            solve_contact(gap0, coupling, head_compliance, k_c, force)
-            for p in range(n_p):
-                for j in range(n_cv[p]):
-                    fj = force[p] * cvals[p, j]
-                    if fj != 0.0:
-                        col = columns[p, j]
-                        for i in range(n):
-                            ubar[i] += fj * col[i]
-            if check_droppers(
-                ubar, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations
-            ):
-                converged = True
-                break
-        count_iterations(diagnostics, iterations, converged)
+@njit(cache=True)
+def _add_contact_responses(model, work, scratch, contact, columns, force):
+    """The contact forces' response, sum_p F_p S^-1 N_p, into the solution (work row 2)."""
+    n_cv, cvals = contact[2], contact[4]
+    ubar = scratch[1]
+    n = ubar.shape[0]
+    for p in range(force.shape[0]):
+        for j in range(n_cv[p]):
+            fj = force[p] * cvals[p, j]
+            if fj != 0.0:
+                col = columns[p, j]
+                for i in range(n):
+                    ubar[i] += fj * col[i]
 
-        newmark_advance(u, q1, q2, ubar, a0, a1, a2, 0, n)
-        slack[:] = trial
-        finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
-        record_step(step, force, z, u, support_dofs, contact_force_n, force_out, head_out, uplift_out)
-        int_state[0] = k_step
-        if not finite:
-            return STATUS_NOT_FINITE
-    return STATUS_OK
+
+@njit(cache=True)
+def _advance_catenary(coefficients, model, work, scratch, contact, u, q1, q2, force):
+    """The catenary state at the new time (every DOF is solved)."""
+    _, a0, a1, a2 = coefficients[:4]
+    newmark_advance(u, q1, q2, scratch[1], a0, a1, a2, 0, u.shape[0])
+
+
+@njit(cache=True)
+def advance_exact(n_steps, actuator_force_n, state, params, work, out, diagnostics):
+    """Advance ``n_steps`` physics steps of the full FE model (:func:`.common.advance_steps`, whose
+    docstring describes the arguments); returns a STATUS_* code.
+
+    The full model's parts: ``taut`` is S with every dropper taut on all n DOFs (n_b = n);
+    ``params[-1]`` = (mass band, damping band) of the FE model; ``work`` = (rows (3, n),): the
+    right-hand side, the same with the slack droppers' forces, the solution; ``columns`` (n_p, 4,
+    n) hold S^-1 N at the FE DOFs of each pantograph's element, ``column_key`` (n_p,) that element
+    (of the pantograph's wire).
+    """
+    return advance_steps(
+        _scratch, _begin_step, _contact_responses, _add_contact_responses, _advance_catenary,
+        n_steps, actuator_force_n, state, params, work, out, diagnostics,
+    )  # fmt: skip

@@ -13,6 +13,10 @@ Sigma = S_bb - gamma^2 sum_j m_j m_j^T / d_j is banded on the boundary DOFs (pre
 dropper taut; a slack dropper changes S_bb, hence Sigma, by its own stiffness exactly as in the full
 model). The contact point's height is g^T x plus the segment's residual flexibility times the
 contact force (the static response of the truncated modes).
+
+The step itself is :func:`.common.advance_steps`; this module holds the reduced model's parts of
+it. With several wires (one per pantograph, see ``pantograph_wire``) the element arrays have a
+leading wire axis; the boundary DOFs of every wire come first, then the modes of every wire.
 """
 
 from __future__ import annotations
@@ -20,24 +24,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .banded import band_ldl_solve, band_ldl_solve_many, band_symmetric_matvec2
-from .common import (
-    MAX_SLACK_ITERATIONS,
-    STATUS_NOT_FINITE,
-    STATUS_NOT_POSITIVE_DEFINITE,
-    STATUS_OK,
-    add_slack_forces,
-    add_wire_loads,
-    check_droppers,
-    count_iterations,
-    ensure_factor,
-    newmark_advance,
-    predict_pantographs,
-    record_step,
-    solve_contact,
-    update_pantographs,
-)
-from .exact import contact_shape, static_height_at
+from .banded import band_ldl_solve_many, band_symmetric_matvec2
+from .common import add_wire_loads, advance_steps, newmark_advance
 
 # Fused multiply-adds in the loop over the modes (about 8 % of a step's time). Not 'reassoc': the
 # order of the sums would then depend on vectorisation. Not 'nnan'/'ninf': NaN checks must work.
@@ -109,275 +97,196 @@ def _modes_pass(
 
 
 @njit(cache=True)
-def advance_modal(
-    n_steps,
-    actuator_force_n,
-    # reduced catenary state (boundary DOFs first, then modes): displacements and the Newmark
-    # predictors (see common.newmark_advance)
-    u,
-    q1,
-    q2,
-    slack,
-    factor,
-    factor_slack,
-    columns,
-    column_segment,
-    int_state,
-    # pantograph state
-    z,
-    zv,
-    za,
-    contact_force_n,
-    # reduced catenary parameters
-    schur_taut,
-    boundary_mass_band,
-    boundary_damping_band,
-    mode_damping,
-    mode_inverse_d,
-    segment_start,
-    segment_dof,
-    mode_mass,
-    dropper_c,
-    dropper_m,
-    dropper_k,
-    dropper_t0,
-    station_x,
-    contact_dofs,
-    contact_height,
-    contact_slope,
-    is_beam,
-    element_segment,
-    element_boundary_dof,
-    element_boundary_shape,
-    element_mode_start,
-    element_mode_count,
-    element_mode_shape,
-    element_residual,
-    support_dofs,
-    # pantograph parameters
-    p_mass,
-    p_damping,
-    p_effective_inverse,
-    p_static_force,
-    actuator_mass,
-    start_x,
-    # disturbances: loads on the pantograph masses per step, distributed wire loads (see common),
-    # the wire loads' rows over the boundary DOFs (modes eliminated) then the modes
-    pantograph_load,
-    wire_load_series,
-    wire_load_rows,
-    wire_load_cols,
-    wire_load_values,
-    # scalars: dt_s, Rayleigh alpha_per_s, Rayleigh beta_s, contact_stiffness_n_per_m, speed_m_per_s,
-    # wire load sampling step in s
-    scalars,
-    # work arrays and outputs
-    work,
-    response_b,
-    force_out,
-    uplift_out,
-    head_out,
-    diagnostics,
-):
-    """Advance ``n_steps`` physics steps; ``actuator_force_n`` (n_steps, n_p) is the force of each
-    pantograph's actuator at each step (N). Returns a STATUS_* code.
+def _scratch(model, work, n_p):
+    """Per pantograph: the contact point's reduced shape on its segment's boundary DOFs (n_p, 4)
+    and modes (n_p, n_modes max), its residual flexibility (n_p,); a (4,) scratch; and the views
+    of ``work``: the state's right-hand side on the boundary base_b, the solution ubar_b, the mode
+    rows r_q, scratch y_b (made once per call: a view costs a reference count)."""
+    element_mode_shape = model[12]
+    rows, response_b = work
+    n_b = response_b.shape[1]
+    n_q = rows.shape[1] - n_b
+    views = (rows[0, :n_b], rows[2, :n_b], rows[3, :n_q], rows[4, :n_b])
+    return (np.zeros((n_p, 4)), np.zeros((n_p, element_mode_shape.shape[3])), np.zeros(n_p), np.zeros(4)) + views
 
-    As :func:`pantogym.kernels.exact.advance_exact`, and ``int_state[2]`` is 1 while ``work`` holds
-    the right-hand side of the current state (set after the first call); ``columns`` (n_p, 4, n_b) cache Sigma^-1 at the
-    boundary DOFs of each pantograph's segment, ``response_b`` (n_p, n_b) the response to a
-    unit contact force on the boundary DOFs.
-    """
-    dt = scalars[0]
-    alpha = scalars[1]
-    beta_r = scalars[2]
-    k_c = scalars[3]
-    speed = scalars[4]
-    wire_load_dt = scalars[5]
-    a0 = 4.0 / (dt * dt)
-    a1 = 2.0 / dt
-    a2 = 4.0 / dt
-    gamma = a0 + a1 * alpha
-    stiffness_factor = 1.0 + a1 * beta_r
-    n = u.shape[0]
-    n_b = schur_taut.shape[1]
-    n_q = n - n_b
-    n_d = dropper_c.shape[0]
-    n_p, n_m = z.shape
-    head = n_m - 1
-    ubar = work[0]
-    r_q = work[1, :n_q]
-    base_b = work[2, :n_b]
-    rr_b = work[3, :n_b]
-    ubar_b = work[4, :n_b]
-    y_b = work[5, :n_b]
-    trial = np.empty(n_d, dtype=np.bool_)
-    new_slack = np.empty(n_d, dtype=np.bool_)
-    fe_dofs = np.empty((n_p, 4), dtype=np.int64)
-    shape = np.zeros((n_p, 4))
-    n_shape = np.zeros(n_p, dtype=np.int64)
-    elements = np.zeros(n_p, dtype=np.int64)
-    static_height = np.zeros(n_p)
-    g_b = np.zeros((n_p, 4))
-    g_q = np.zeros((n_p, element_mode_shape.shape[2]))
-    residual = np.zeros(n_p)
-    z0 = np.zeros((n_p, n_m))
-    head_compliance = np.zeros(n_p)
-    gap0 = np.zeros(n_p)
-    coupling = np.zeros((n_p, n_p))
-    force = np.zeros(n_p)
-    zone_load = np.empty(wire_load_series.shape[1])
-    rho = np.zeros(4)
-    for p in range(n_p):
-        head_compliance[p] = p_effective_inverse[head, head]
 
+@njit(cache=True)
+def _begin_step(t, coefficients, model, work, scratch, contact, u, q1, q2, int_state, wire_loads, wire_load_dt, zone_load):
+    """The wire loads at time ``t`` onto the right-hand side that the last step left in ``work``
+    (made first if there is none yet), and at the contact points: the reduced shape g and the
+    residual flexibility."""
+    wire_load_series, wire_load_rows, wire_load_cols, wire_load_values = wire_loads
+    (
+        boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, _,
+        _, element_boundary_shape, _, element_mode_count, element_mode_shape, element_residual,
+    ) = model  # fmt: skip
+    _, a0, a1, a2, alpha, _, gamma, _ = coefficients
+    n_b = work[1].shape[1]
+    g_b, g_q, residual, _, base_b, _, r_q, y_b = scratch
     if int_state[2] == 0:  # the state's right-hand side, kept from step to step in ``work``
         _modes_pass(
             False, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d,
             segment_start, segment_dof, mode_mass, y_b, base_b, r_q,
         )  # fmt: skip
         int_state[2] = 1
-    for step in range(n_steps):
-        k_step = int_state[0] + 1
-        t = k_step * dt
-        add_wire_loads(base_b, r_q, n_b, t, wire_load_dt, wire_load_series, wire_load_rows, wire_load_cols, wire_load_values, zone_load)
-        predict_pantographs(
-            z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n[step], pantograph_load,
-            k_step, a0, a1, a2, z0,
-        )  # fmt: skip
-        # Contact points: the element, its reduced shape g and the residual flexibility there.
-        for p in range(n_p):
-            e, nv = contact_shape(start_x[p] + speed * t, station_x, contact_dofs, is_beam, fe_dofs[p], shape[p])
-            n_shape[p] = nv
-            elements[p] = e
-            static_height[p] = static_height_at(e, nv, shape[p], contact_height, contact_slope, is_beam)
-            g_b[p, :] = 0.0
-            g_q[p, :] = 0.0
-            residual[p] = 0.0
-            if nv == 0:
-                continue
-            for a in range(nv):
-                for c in range(4):
-                    g_b[p, c] += shape[p, a] * element_boundary_shape[e, a, c]
-                for j in range(element_mode_count[e]):
-                    g_q[p, j] += shape[p, a] * element_mode_shape[e, a, j]
-                for a_ in range(nv):
-                    residual[p] += shape[p, a] * element_residual[e, a, a_] * shape[p, a_]
+    add_wire_loads(base_b, r_q, n_b, t, wire_load_dt, wire_load_series, wire_load_rows, wire_load_cols, wire_load_values, zone_load)
+    wires, elements, n_shape, _, shape, _ = contact
+    for p in range(wires.shape[0]):
+        g_b[p, :] = 0.0
+        g_q[p, :] = 0.0
+        residual[p] = 0.0
+        nv = n_shape[p]
+        if nv == 0:
+            continue
+        w, e = wires[p], elements[p]
+        for a in range(nv):
+            for c in range(4):
+                g_b[p, c] += shape[p, a] * element_boundary_shape[w, e, a, c]
+            for j in range(element_mode_count[w, e]):
+                g_q[p, j] += shape[p, a] * element_mode_shape[w, e, a, j]
+            for a_ in range(nv):
+                residual[p] += shape[p, a] * element_residual[w, e, a, a_] * shape[p, a_]
 
-        for d in range(n_d):
-            trial[d] = slack[d]
-        converged = False
-        iterations = 0
-        while iterations < MAX_SLACK_ITERATIONS:
-            iterations += 1
-            positive, refactored = ensure_factor(
-                int_state, factor_slack, trial, schur_taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics
-            )
-            if not positive:
-                return STATUS_NOT_POSITIVE_DEFINITE
-            if refactored:
-                column_segment[:] = -1
-            # Boundary solution without contact force (slack droppers act on boundary DOFs only).
-            rr_b[:] = base_b
-            add_slack_forces(rr_b, trial, dropper_c, dropper_m, dropper_k, dropper_t0, beta_r, q2)
-            band_ldl_solve(factor, rr_b, ubar_b)
-            # Boundary response to a unit contact force of each pantograph: z_b = Sigma^-1 rho.
-            for p in range(n_p):
-                zb = response_b[p]
-                zb[:] = 0.0
-                if n_shape[p] == 0:
-                    continue
-                e = elements[p]
-                segment = element_segment[e]
-                if column_segment[p] != segment:
-                    unit = columns[p]
-                    unit[:, :] = 0.0
-                    for c in range(4):
-                        b = element_boundary_dof[e, c]
-                        if b >= 0:
-                            unit[c, b] = 1.0
-                    band_ldl_solve_many(factor, unit, unit)
-                    column_segment[p] = segment
-                start = element_mode_start[e] - n_b
+
+@njit(cache=True)
+def _contact_responses(coefficients, model, work, scratch, contact, factor, columns, column_segment, z0, gap0, coupling):
+    """The boundary response to a unit contact force of each pantograph, z_b = Sigma^-1 rho (into
+    ``work[1]``; Sigma^-1 at the segment's boundary DOFs cached per pantograph), and the gaps and
+    compliances at the contact points: they need the modes of their segments only."""
+    mode_inverse_d, mode_mass = model[3], model[6]
+    element_segment, element_boundary_dof, _, element_mode_start, element_mode_count = model[7:12]
+    gamma = coefficients[6]
+    wires, elements, n_shape, _, _, static_height = contact
+    g_b, g_q, residual, rho, _, ubar_b, r_q, _ = scratch
+    response_b = work[1]
+    n_b = response_b.shape[1]
+    n_p, head = z0.shape[0], z0.shape[1] - 1
+    for p in range(n_p):
+        zb = response_b[p]
+        zb[:] = 0.0
+        if n_shape[p] == 0:
+            continue
+        w, e = wires[p], elements[p]
+        segment = element_segment[w, e]
+        if column_segment[p] != segment:
+            unit = columns[p]
+            unit[:, :] = 0.0
+            for c in range(4):
+                b = element_boundary_dof[w, e, c]
+                if b >= 0:
+                    unit[c, b] = 1.0
+            band_ldl_solve_many(factor, unit, unit)
+            column_segment[p] = segment
+        start = element_mode_start[w, e] - n_b
+        for c in range(4):
+            rho[c] = g_b[p, c]
+        # a segment's modes couple to its boundary DOFs in the element's slot order (mode_mass[c])
+        for j in range(element_mode_count[w, e]):
+            t_j = gamma * g_q[p, j] * mode_inverse_d[start + j]
+            for c in range(4):
+                if element_boundary_dof[w, e, c] >= 0:
+                    rho[c] -= t_j * mode_mass[c, start + j]
+        for c in range(4):
+            if element_boundary_dof[w, e, c] >= 0 and rho[c] != 0.0:
+                col = columns[p, c]
+                for i in range(n_b):
+                    zb[i] += rho[c] * col[i]
+    for p in range(n_p):
+        if n_shape[p] == 0:
+            gap0[p] = z0[p, head] - static_height[p]
+            coupling[p, :] = 0.0
+            continue
+        w, e = wires[p], elements[p]
+        start = element_mode_start[w, e] - n_b
+        s_w = 0.0
+        for c in range(4):
+            b = element_boundary_dof[w, e, c]
+            if b >= 0:
+                s_w += g_b[p, c] * ubar_b[b]
+        for q in range(n_p):
+            s = 0.0
+            for c in range(4):
+                b = element_boundary_dof[w, e, c]
+                if b >= 0:
+                    s += g_b[p, c] * response_b[q, b]
+            coupling[p, q] = s
+        for j in range(element_mode_count[w, e]):
+            jj = start + j
+            mb = 0.0
+            for c in range(4):
+                b = element_boundary_dof[w, e, c]
+                if b >= 0:
+                    mb += mode_mass[c, jj] * ubar_b[b]
+            s_w += g_q[p, j] * (r_q[jj] - gamma * mb) * mode_inverse_d[jj]
+            for q in range(n_p):
+                mz = 0.0
                 for c in range(4):
-                    rho[c] = g_b[p, c]
-                # a segment's modes couple to its boundary DOFs in the element's slot order (mode_mass[c])
-                for j in range(element_mode_count[e]):
-                    t_j = gamma * g_q[p, j] * mode_inverse_d[start + j]
-                    for c in range(4):
-                        if element_boundary_dof[e, c] >= 0:
-                            rho[c] -= t_j * mode_mass[c, start + j]
-                for c in range(4):
-                    if element_boundary_dof[e, c] >= 0 and rho[c] != 0.0:
-                        col = columns[p, c]
-                        for i in range(n_b):
-                            zb[i] += rho[c] * col[i]
-            # Gaps and compliances at the contact points need the modes of their segments only.
-            for p in range(n_p):
-                if n_shape[p] == 0:
-                    gap0[p] = z0[p, head] - static_height[p]
-                    coupling[p, :] = 0.0
-                    continue
-                e = elements[p]
-                start = element_mode_start[e] - n_b
-                w = 0.0
-                for c in range(4):
-                    b = element_boundary_dof[e, c]
+                    b = element_boundary_dof[w, e, c]
                     if b >= 0:
-                        w += g_b[p, c] * ubar_b[b]
-                for q in range(n_p):
-                    s = 0.0
-                    for c in range(4):
-                        b = element_boundary_dof[e, c]
-                        if b >= 0:
-                            s += g_b[p, c] * response_b[q, b]
-                    coupling[p, q] = s
-                for j in range(element_mode_count[e]):
-                    jj = start + j
-                    mb = 0.0
-                    for c in range(4):
-                        b = element_boundary_dof[e, c]
-                        if b >= 0:
-                            mb += mode_mass[c, jj] * ubar_b[b]
-                    w += g_q[p, j] * (r_q[jj] - gamma * mb) * mode_inverse_d[jj]
-                    for q in range(n_p):
-                        mz = 0.0
-                        for c in range(4):
-                            b = element_boundary_dof[e, c]
-                            if b >= 0:
-                                mz += mode_mass[c, jj] * response_b[q, b]
-                        own = g_q[p, j] if q == p else 0.0
-                        coupling[p, q] += g_q[p, j] * (own - gamma * mz) * mode_inverse_d[jj]
-                coupling[p, p] += residual[p]
-                gap0[p] = z0[p, head] - static_height[p] - w
-            solve_contact(gap0, coupling, head_compliance, k_c, force)
-            for i in range(n_b):
-                s = ubar_b[i]
-                for p in range(n_p):
-                    s += force[p] * response_b[p, i]
-                ubar[i] = s
-            if check_droppers(
-                ubar, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations
-            ):
-                converged = True
-                break
-        count_iterations(diagnostics, iterations, converged)
-        # The modes, once: S_qq u_q = r_q + sum_p F_p g_q - S_qb u_b; then the new state and the
-        # next step's right-hand side (it depends on the state only), in one pass over the modes.
-        for p in range(n_p):
-            if n_shape[p] > 0 and force[p] != 0.0:
-                e = elements[p]
-                start = element_mode_start[e] - n_b
-                for j in range(element_mode_count[e]):
-                    r_q[start + j] += force[p] * g_q[p, j]
-        newmark_advance(u, q1, q2, ubar, a0, a1, a2, 0, n_b)
-        _modes_pass(
-            True, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d,
-            segment_start, segment_dof, mode_mass, y_b, base_b, r_q,
-        )  # fmt: skip
-        slack[:] = trial
-        finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
-        record_step(step, force, z, u, support_dofs, contact_force_n, force_out, head_out, uplift_out)
-        int_state[0] = k_step
-        if not finite:
-            return STATUS_NOT_FINITE
-    return STATUS_OK
+                        mz += mode_mass[c, jj] * response_b[q, b]
+                own = g_q[p, j] if q == p else 0.0
+                coupling[p, q] += g_q[p, j] * (own - gamma * mz) * mode_inverse_d[jj]
+        coupling[p, p] += residual[p]
+        gap0[p] = z0[p, head] - static_height[p] - s_w
+
+
+@njit(cache=True)
+def _add_contact_responses(model, work, scratch, contact, columns, force):
+    """The contact forces' response on the boundary DOFs, sum_p F_p z_b,p, into the solution (work row 2)."""
+    response_b = work[1]
+    ubar_b = scratch[5]
+    for i in range(response_b.shape[1]):
+        s = ubar_b[i]
+        for p in range(force.shape[0]):
+            s += force[p] * response_b[p, i]
+        ubar_b[i] = s
+
+
+@njit(cache=True)
+def _advance_catenary(coefficients, model, work, scratch, contact, u, q1, q2, force):
+    """The modes, once: S_qq u_q = r_q + sum_p F_p g_q - S_qb u_b; then the new state and the next
+    step's right-hand side (it depends on the state only), in one pass over the modes."""
+    (
+        boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, _,
+        _, _, element_mode_start, element_mode_count, _, _,
+    ) = model  # fmt: skip
+    _, a0, a1, a2, alpha, _, gamma, _ = coefficients
+    wires, elements, n_shape = contact[0], contact[1], contact[2]
+    g_q, base_b, ubar_b, r_q, y_b = scratch[1], scratch[4], scratch[5], scratch[6], scratch[7]
+    n_b = work[1].shape[1]
+    for p in range(force.shape[0]):
+        if n_shape[p] > 0 and force[p] != 0.0:
+            w, e = wires[p], elements[p]
+            start = element_mode_start[w, e] - n_b
+            for j in range(element_mode_count[w, e]):
+                r_q[start + j] += force[p] * g_q[p, j]
+    newmark_advance(u, q1, q2, ubar_b, a0, a1, a2, 0, n_b)
+    _modes_pass(
+        True, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d,
+        segment_start, segment_dof, mode_mass, y_b, base_b, r_q,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def advance_modal(n_steps, actuator_force_n, state, params, work, out, diagnostics):
+    """Advance ``n_steps`` physics steps of the reduced model (:func:`.common.advance_steps`, whose
+    docstring describes the arguments); returns a STATUS_* code.
+
+    The reduced model's parts: u, q1, q2 (n,) hold the boundary DOFs (n_b) then the modes; ``taut``
+    is Sigma with every dropper taut (n_b); ``params[-1]`` = (boundary mass band, boundary damping
+    band, mode damping alpha + beta lambda_j (n_q,), 1 / d_j (n_q,), segment_start (n_seg + 1,),
+    segment_dof (n_seg, 4), mode_mass (4, n_q), element_segment (n_w, n_e), element_boundary_dof
+    (n_w, n_e, 4), element_boundary_shape (n_w, n_e, 4, 4), element_mode_start (n_w, n_e) (state
+    index of the element's segment's first mode), element_mode_count (n_w, n_e),
+    element_mode_shape (n_w, n_e, 4, n_modes max), element_residual (n_w, n_e, 4, 4)); the
+    element arrays per wire, on the grid ``station_x``; the wire loads' rows are over the boundary
+    DOFs (modes eliminated) then the modes. ``work`` = (rows (5, n), response_b (n_p, n_b)): rows 0-2
+    as in advance_steps (the right-hand side kept from step to step: ``int_state[2]`` is 1 once it
+    is there), row 3 the mode rows r_q, row 4 scratch; ``response_b`` the response to a unit contact
+    force on the boundary DOFs. ``columns`` (n_p, 4, n_b) cache Sigma^-1 at the boundary DOFs of each
+    pantograph's segment, ``column_key`` (n_p,) that segment.
+    """
+    return advance_steps(
+        _scratch, _begin_step, _contact_responses, _add_contact_responses, _advance_catenary,
+        n_steps, actuator_force_n, state, params, work, out, diagnostics,
+    )  # fmt: skip
