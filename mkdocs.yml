@@ -24,6 +24,7 @@ nav:
   - The benchmark: benchmark.md
   - Parameter sweeps: sweeps.md
   - Drop tests and waves: waves.md
+  - Neighbouring tracks: tracks.md
   - Beyond one machine (Ray): scaling.md
   - Performance: performance.md
   - Configs: configs.md

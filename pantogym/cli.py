@@ -57,6 +57,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         disturbances=args.disturbances,
         rng=args.seed,
         progress=False if args.json else None,
+        neighbour=args.neighbour,
     )
     stats = result.statistics()
     if args.json:
@@ -64,7 +65,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     else:
         keys = list(stats[0])
         rows = [[k] + [f"{s[k]:.2f}" for s in stats] for k in keys]
-        headers = ["quantity"] + [f"pantograph {p + 1}" for p in range(len(stats))]
+        tracks = result.pantograph_track if result.pantograph_track is not None else [0] * len(stats)
+        headers = ["quantity"] + [f"pantograph {p + 1}" + (" (other track)" if tracks[p] else "") for p in range(len(stats))]
         world = "the ideal line" if args.disturbances is None else f"a line drawn with {args.disturbances!r} (seed {args.seed})"
         print(
             f"{result.catenary} / {result.pantograph} at {args.speed:g} km/h on {world}, evaluation section "
@@ -101,6 +103,25 @@ def _cmd_realism(args: argparse.Namespace) -> int:
 
         plot_realism(study, out / "realism.png")
     print(json.dumps(study, indent=2) if args.json else text)
+    return 0
+
+
+def _cmd_neighbour(args: argparse.Namespace) -> int:
+    from .studies import neighbour_study
+
+    rows = neighbour_study(model=args.model)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    headers = ["supports", "km/h", "other train", "sigma (N)", "d sigma", "d max", "d min", "d uplift (mm)", "max |dF| (N)"]
+    table = []
+    for r in rows:
+        where = f"meets at {r['place_m']:g} m" if r["direction"] == "opposite" else f"{r['place_m']:g} m ahead, same way"
+        changes = [f"{r[k]:+.2f}" for k in ("sigma_change", "max_change", "min_change", "uplift_support_mm_change")]
+        table.append([r["supports"], f"{r['speed_kmh']:g}", where, f"{r['sigma']:.2f}", *changes, f"{r['max_force_change_n']:.2f}"])
+    print("EN 50318 catenary on both tracks; the own pantograph's statistics with the other train, and their change from the same")
+    print("coupled line without it (d: with minus without; max |dF|: the 20 Hz-filtered force's largest change in the evaluation section)")
+    print(_table(headers, table))
     return 0
 
 
@@ -608,7 +629,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE.png", help="plot contact force along the track and support uplift")
     p.add_argument("--disturbances", default=None, help="a disturbance config name or TOML path (e.g. nominal); default: the ideal line")
     p.add_argument("--seed", type=int, default=0, help="seed the disturbances are drawn from (default 0)")
+    p.add_argument("--neighbour", default=None, help="a neighbouring track and its train: config name (portal, headspan) or TOML path")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("neighbour", help="what a train on the neighbouring track does to the own contact force, through shared supports")
+    _add_model_argument(p)
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_neighbour)
 
     p = sub.add_parser("realism", help="passive statistics on the ideal line and on lines drawn with disturbances, one at a time too")
     p.add_argument("--disturbances", default="nominal", help="disturbance config name or TOML path (default: nominal)")

@@ -796,7 +796,7 @@ class NeighbourTrain:
         "the same way, the last support running the opposite way), in s from the start of the pass (t = 0, the own "
         "train's leading pantograph at its start); negative: earlier, it is then inside the section at t = 0",
     )
-    n_pantographs: int = _f(_at_least_one, default=1, doc="its number of pantographs")
+    n_pantographs: int = _f(_non_negative, default=1, doc="its number of pantographs (0: no train, the coupling alone)")
     spacing_m: float = _f(_positive, default=200.0, doc="distance between its pantographs in m")
 
     def _validate(self, where: str) -> None:

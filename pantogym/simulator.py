@@ -10,6 +10,11 @@ is taken as rigid at its design height [A: the anchored end of the section], so 
 waits there at rest and enters the section as the leading one did, with no start transient of its
 own. Every pantograph starts at rest in static equilibrium against the wire's static height at its
 starting point; the catenary starts in its static state.
+
+A neighbouring track (``neighbour``, :mod:`pantogym.catenary.tracks`) adds a second catenary hung from
+the same support structures and a passive train on it, simulated with the own one as one system:
+its pantographs follow the own train's in every per-pantograph array (records, statistics), and the
+pass still ends when the own train's leading pantograph reaches the section's last support.
 """
 
 from __future__ import annotations
@@ -27,7 +32,17 @@ from .arguments import non_negative_number, positive_number
 from .catenary.modal import ModalCatenary, build_modal_catenary
 from .catenary.model import CatenaryModel, build_catenary_model
 from .catenary.perturbation import LoadZones, load_zones, perturbed_model, remove_droppers_from_band
-from .config import ACTUATOR_TARGETS, CatenaryConfig, DisturbanceConfig, PantographConfig, config_hash, load_pantograph
+from .catenary.tracks import CoupledCatenary, CoupledModal, couple_modal, couple_tracks
+from .config import (
+    ACTUATOR_TARGETS,
+    CatenaryConfig,
+    DisturbanceConfig,
+    NeighbourConfig,
+    PantographConfig,
+    config_hash,
+    load_neighbour,
+    load_pantograph,
+)
 from .disturbances.realisation import DrawnDisturbances, disturbance_config, draw_disturbances
 from .kernels.common import (
     DIAG_MAX_SLACK_ITERATIONS,
@@ -87,6 +102,8 @@ class SimulationResult:
         support_x_m: (n_s,) support positions in m.
         evaluation_range_m: (start, end) of the evaluation section in m.
         diagnostics: counters of the solver (refactorisations, slack iterations, unconverged steps).
+        pantograph_track, support_track: (n_p,), (n_s,) the track (0: own, 1: the neighbouring one)
+            of each pantograph and support record; None: one track.
     """
 
     time_s: np.ndarray
@@ -101,6 +118,8 @@ class SimulationResult:
     catenary: str
     pantograph: str
     diagnostics: dict[str, int] = field(default_factory=dict)
+    pantograph_track: np.ndarray | None = None
+    support_track: np.ndarray | None = None
 
     @property
     def n_pantographs(self) -> int:
@@ -111,13 +130,16 @@ class SimulationResult:
         return [self.pantograph_statistics(p) for p in range(self.n_pantographs)]
 
     def pantograph_statistics(self, pantograph: int) -> dict[str, float]:
-        """EN 50318 statistics of pantograph ``pantograph`` (0 leads)."""
+        """EN 50318 statistics of pantograph ``pantograph`` (0 leads), with the uplift at its own track's supports."""
+        on_track = slice(None)
+        if self.support_track is not None:
+            on_track = self.support_track == self.pantograph_track[pantograph]
         return contact_statistics(
             self.dt_s,
             self.position_m[pantograph],
             self.contact_force_n[pantograph],
-            self.support_uplift_m,
-            self.support_x_m,
+            self.support_uplift_m[on_track],
+            self.support_x_m[on_track],
             self.evaluation_range_m,
         )
 
@@ -151,6 +173,9 @@ class Simulator:
             :class:`~pantogym.disturbances.DrawnDisturbances` to run again; None: the ideal line.
         rng: generator (or seed) the disturbances are drawn from (default: a fresh one);
             :meth:`redraw` draws anew.
+        neighbour: a neighbouring track on the same supports with a passive train of its own
+            (:class:`~pantogym.config.NeighbourConfig`: name, path or loaded; None: one track). The
+            disturbances act on the own track and train only [A: the other track is the design line].
     """
 
     def __init__(
@@ -171,11 +196,12 @@ class Simulator:
         actuator_on: str = "frame",
         disturbances: str | os.PathLike[str] | DisturbanceConfig | DrawnDisturbances | None = None,
         rng: np.random.Generator | int | None = None,
+        neighbour: str | os.PathLike[str] | NeighbourConfig | None = None,
     ) -> None:
         self._init_args = dict(
             catenary=catenary, pantograph=pantograph, speed_kmh=speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m,
             start_m=start_m, dt_s=dt_s, model=model, cutoff_hz=cutoff_hz, record=record, allow_supercritical=allow_supercritical,
-            height_irregularity=height_irregularity, actuator_on=actuator_on, disturbances=disturbances, rng=None,
+            height_irregularity=height_irregularity, actuator_on=actuator_on, disturbances=disturbances, rng=None, neighbour=neighbour,
         )  # fmt: skip
         if actuator_on not in ACTUATOR_TARGETS:
             raise ValueError(f"actuator_on must be one of {ACTUATOR_TARGETS}, got {actuator_on!r}")
@@ -243,6 +269,7 @@ class Simulator:
         # (environments that build a simulator per reset, such as the randomised one, reuse it)
         cutoff = self.modal.cutoff_hz if self.modal is not None else None
         self._plant_key = (config_hash(self.design_catenary.config), model, cutoff, self.dt_s)
+        self._set_up_neighbour(neighbour, allow_supercritical)
         self.disturbance_config: DisturbanceConfig | None = None
         self.disturbances: DrawnDisturbances | None = None
         if isinstance(disturbances, DrawnDisturbances):
@@ -257,6 +284,59 @@ class Simulator:
             self._apply(None)
 
     # -- set-up ----------------------------------------------------------------------------
+    def _set_up_neighbour(self, neighbour: str | os.PathLike[str] | NeighbourConfig | None, allow_supercritical: bool) -> None:
+        """The plant the kernel runs (one track, or both on shared supports) and the neighbouring
+        train's pantographs: where each starts, its signed velocity, its track."""
+        self.neighbour: NeighbourConfig | None = None if neighbour is None else load_neighbour(neighbour)
+        self._coupled: CoupledCatenary | None = None
+        self._coupled_modal: CoupledModal | None = None
+        start, velocity = np.zeros(0), np.zeros(0)
+        self.neighbour_speed_kmh: float | None = None
+        if self.neighbour is not None:
+            self._plant_key += (config_hash(self.neighbour),)
+            cache = _PLANT_CACHE.setdefault(self._plant_key, {})
+            if "coupled" not in cache:
+                coupled = couple_tracks(self.design_catenary, self.neighbour)
+                cutoff = self.modal.cutoff_hz if self.modal is not None else None
+                cache["coupled"] = (coupled, couple_modal(coupled, cutoff_hz=cutoff) if self.modal is not None else None)
+            self._coupled, self._coupled_modal = cache["coupled"]
+            train, where = self.neighbour.train, self.neighbour.source
+            other = self._coupled.tracks[1].config
+            speed_kmh = self.speed_kmh if train.speed_kmh is None else train.speed_kmh
+            if speed_kmh >= other.wave_speed_m_per_s * 3.6 and not allow_supercritical:
+                raise ValueError(
+                    f"{where}: train.speed_kmh: {speed_kmh} km/h is at or above the neighbouring contact wire's wave speed "
+                    f"{other.wave_speed_m_per_s * 3.6:.1f} km/h ({other.source}); pass allow_supercritical=True to run it anyway"
+                )
+            if self.n_pantographs + train.n_pantographs > MAX_PANTOGRAPHS:
+                raise ValueError(f"{where}: train.n_pantographs: with the own train's {self.n_pantographs}, at most {MAX_PANTOGRAPHS}")
+            v = speed_kmh / 3.6
+            behind = np.arange(train.n_pantographs) * train.spacing_m
+            if train.direction == "same":  # passes x = 0 at time_offset_s
+                start, velocity = -v * train.time_offset_s - behind, np.full(train.n_pantographs, v)
+            else:  # passes the last support at time_offset_s
+                start = self.catenary.config.section_length_m + v * train.time_offset_s + behind
+                velocity = np.full(train.n_pantographs, -v)
+            self.neighbour_speed_kmh = speed_kmh
+        # every simulated pantograph: the own train's first, then the neighbouring train's
+        self.pantograph_start_x_m = np.concatenate([self.start_x_m, start])
+        self.pantograph_velocity_m_per_s = np.concatenate([np.full(self.n_pantographs, self.speed_m_per_s), velocity])
+        self.pantograph_track = np.concatenate([np.zeros(self.n_pantographs, dtype=np.int64), np.ones(len(start), dtype=np.int64)])
+
+    @property
+    def n_simulated_pantographs(self) -> int:
+        """The own train's pantographs and the neighbouring train's (``n_pantographs`` without a neighbour)."""
+        return len(self.pantograph_start_x_m)
+
+    @property
+    def _plant_fe(self) -> CatenaryModel | CoupledCatenary:
+        """The FE system the kernel runs: the own track's design model, or both tracks coupled."""
+        return self.design_catenary if self._coupled is None else self._coupled
+
+    @property
+    def _plant_modal(self) -> ModalCatenary | CoupledModal | None:
+        return self.modal if self._coupled_modal is None else self._coupled_modal
+
     def redraw(self, rng: np.random.Generator | int | None = None) -> DrawnDisturbances:
         """Draw the disturbances anew from ``rng`` (a generator or a seed) and restart the pass:
         a new installed line, wind, track and turbulence. Needs a disturbance config."""
@@ -298,9 +378,14 @@ class Simulator:
             return cache["zones"]
         zones = load_zones(self.design_catenary)
         rows, cols, values = zones.rows, zones.cols, zones.values
-        mod = self.modal
-        if mod is not None:
+        mod = self._plant_modal
+        if self._coupled_modal is not None:  # the own track's wind, on the composite DOFs
+            rows, cols, values = self._coupled_modal.project_own(rows, cols, values, zones.n_zones)
+        elif mod is not None:
             rows, cols, values = mod.project(rows, cols, values, zones.n_zones)
+        elif self._coupled is not None:
+            rows = self._coupled.own_dof[rows]
+        if mod is not None:
             damping = self.design_catenary.config.damping
             a0, a1 = 4.0 / self.dt_s**2, 2.0 / self.dt_s
             gamma = a0 + a1 * damping.alpha_per_s
@@ -349,17 +434,26 @@ class Simulator:
         return cat.contact_height_m + offset, slope
 
     def _pantograph_load(self) -> np.ndarray:
-        """(n_t, n_p, n_m) disturbance forces on the pantograph masses per step (no rows: none):
-        the uplift's change on the mass it acts on, and the roof's motion through the lowest spring
-        and damper, k_0 r + c_0 dr/dt."""
+        """(n_t, n_p, n_m) disturbance forces on the pantograph masses per step (no rows: none), over
+        every simulated pantograph: the uplift's change on the mass it acts on, and the roof's motion
+        through the lowest spring and damper, k_0 r + c_0 dr/dt (the own train's); the neighbouring
+        train's uplift difference at its own speed."""
         drawn, pan = self.disturbances, self.pantograph
-        if drawn is None or not (drawn.uplift_change_n.any() or drawn.roof_displacement_m.any()):
-            return np.zeros((0, self.n_pantographs, pan.n_masses))
-        load = np.zeros((self.n_steps_total + 1, self.n_pantographs, pan.n_masses))
+        n_p, n_all = self.n_pantographs, self.n_simulated_pantographs
         uplift_mass = pan.config.mass_index(pan.config.uplift.applied_to)
-        load[:, :, uplift_mass] += drawn.uplift_change_n
-        lowest = pan.config.masses[0]
-        load[:, :, 0] += lowest.stiffness_n_per_m * drawn.roof_displacement_m + lowest.damping_n_s_per_m * drawn.roof_velocity_m_per_s
+        # the neighbouring train runs the own pantograph config; at a speed of its own its aerodynamic uplift differs
+        other_uplift_n = 0.0 if self.neighbour_speed_kmh is None else pan.config.uplift_force_n(self.neighbour_speed_kmh)
+        uplift_difference_n = other_uplift_n - pan.config.uplift_force_n(self.speed_kmh) if n_all > n_p else 0.0
+        disturbed = drawn is not None and (drawn.uplift_change_n.any() or drawn.roof_displacement_m.any())
+        if not disturbed and uplift_difference_n == 0.0:
+            return np.zeros((0, n_all, pan.n_masses))
+        load = np.zeros((self.n_steps_total + 1, n_all, pan.n_masses))
+        load[:, n_p:, uplift_mass] = uplift_difference_n
+        if disturbed:
+            load[:, :n_p, uplift_mass] += drawn.uplift_change_n
+            lowest = pan.config.masses[0]
+            roof = lowest.stiffness_n_per_m * drawn.roof_displacement_m + lowest.damping_n_s_per_m * drawn.roof_velocity_m_per_s
+            load[:, :n_p, 0] += roof
         return load
 
     def _wire_load_arrays(self) -> tuple[np.ndarray, ...]:
@@ -378,8 +472,10 @@ class Simulator:
         alpha = cat.config.damping.alpha_per_s
         beta = cat.config.damping.beta_s
         a0, a1 = 4.0 / dt**2, 2.0 / dt
-        n_p, n_m = self.n_pantographs, pan.n_masses
-        n_d = len(cat.dropper_x_m)
+        n_p, n_m = self.n_simulated_pantographs, pan.n_masses
+        coupled = self._coupled
+        other = coupled.tracks[1] if coupled is not None else None
+        n_d = len(cat.dropper_x_m) + (len(other.dropper_x_m) if other is not None else 0)
         p_effective = pan.stiffness + a1 * pan.damping + a0 * pan.mass
         self._p_effective_inverse = np.linalg.inv(p_effective)
         self._z = np.zeros((n_p, n_m))
@@ -387,39 +483,46 @@ class Simulator:
         self._za = np.zeros((n_p, n_m))
         self._force = np.zeros(n_p)
         pantograph_load = self._pantograph_load()
+        heights = [self._contact_height_m] + ([other.contact_height_m] if other is not None else [])
         for p in range(n_p):
-            x = float(np.clip(self.start_x_m[p], 0.0, length))
-            height = float(np.interp(x, cat.station_x_m, self._contact_height_m))
+            x = float(np.clip(self.pantograph_start_x_m[p], 0.0, length))
+            height = float(np.interp(x, cat.station_x_m, heights[self.pantograph_track[p]]))
             extra = pantograph_load[0, p] if len(pantograph_load) else None
             self._z[p], self._force[p] = pan.static_state(height, extra_force_n=extra)
         self._slack = np.zeros(n_d, dtype=np.bool_)
         self._int_state = np.zeros(3, dtype=np.int64)
         self._diagnostics = np.zeros(4, dtype=np.int64)
-        # the kernels take several wires, one per pantograph (pantograph_wire), on one station grid:
-        # here one wire, and every pantograph runs on it at the train's speed
-        velocity = np.full(n_p, self.speed_m_per_s)
-        pantograph_wire = np.zeros(n_p, dtype=np.int64)
+        # the kernels take a contact wire per pantograph (its track's), on one station grid
         pantograph_params = (
-            pan.mass, pan.damping, self._p_effective_inverse, pan.static_force_n, pan.actuator_mass, self.start_x_m, velocity,
-            pantograph_wire,
+            pan.mass, pan.damping, self._p_effective_inverse, pan.static_force_n, pan.actuator_mass, self.pantograph_start_x_m,
+            self.pantograph_velocity_m_per_s, self.pantograph_track,
         )  # fmt: skip
-        geometry = (cat.station_x_m, cat.contact_dofs[None], self._contact_height_m[None], self._contact_slope[None], cat.contact_is_beam)
-        droppers = (cat.dropper_stiffness_n_per_m, cat.dropper_tension_n)
+        if coupled is None:
+            contact_dofs = cat.contact_dofs[None]
+            droppers = (cat.dropper_stiffness_n_per_m, cat.dropper_tension_n)
+        else:  # the own track as installed, the neighbouring one as designed
+            contact_dofs = coupled.contact_dofs
+            droppers = tuple(np.concatenate([a, b]) for a, b in ((cat.dropper_stiffness_n_per_m, other.dropper_stiffness_n_per_m),
+                                                                  (cat.dropper_tension_n, other.dropper_tension_n)))  # fmt: skip
+        heights = np.stack(heights)
+        slopes = np.stack([self._contact_slope] + ([other.contact_slope] if other is not None else []))
+        geometry = (cat.station_x_m, contact_dofs, heights, slopes, cat.contact_is_beam)
         broken = np.flatnonzero(cat.dropper_stiffness_n_per_m != self.design_catenary.dropper_stiffness_n_per_m)
         matrices = self._matrices(tuple(broken.tolist()))
         *wire_loads, wire_load_dt = self._wire_load_arrays()
         loads = (pantograph_load, *wire_loads)
         scalars = np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, wire_load_dt])
         if self.modal is None:
-            n = n_b = cat.n_dofs
+            fe = self._plant_fe
+            n = n_b = fe.n_dofs
             s_taut, damping_band = matrices
-            dropper_dofs = (cat.dropper_contact_dof, cat.dropper_messenger_dof)
-            support_dofs = cat.support_contact_dof
-            taut, model_params = s_taut, (cat.mass_band, damping_band)
+            dropper_dofs = (fe.dropper_contact_dof, fe.dropper_messenger_dof)
+            support_dofs = fe.support_contact_dof
+            taut, model_params = s_taut, (fe.mass_band, damping_band)
             work = (np.zeros((3, n)),)
             self._kernel = advance_exact
         else:
-            mod = self.modal
+            mod = self._plant_modal
             n_b, n = mod.n_boundary, mod.n_dofs
             schur, damping_band, mode_d = matrices
             dropper_dofs = (mod.dropper_contact_dof, mod.dropper_messenger_dof)
@@ -429,9 +532,11 @@ class Simulator:
                 mod.element_mode_count, mod.element_mode_shape, mod.element_residual,
             )  # fmt: skip
             taut = schur
+            if coupled is None:  # one wire
+                element_arrays = tuple(a[None] for a in element_arrays)
             model_params = (
                 mod.boundary_mass_band, damping_band, alpha + beta * mod.mode_eigenvalue, 1.0 / mode_d, *mod.segment_layout(),
-                *(a[None] for a in element_arrays),
+                *element_arrays,
             )  # fmt: skip
             work = (np.zeros((5, n)), np.zeros((n_p, n_b)))
             self._kernel = advance_modal
@@ -450,6 +555,7 @@ class Simulator:
         self._initial_values = [a.copy() for a in self._evolving_arrays()]
         # Record buffers grow by doubling (a slow run over a long section would otherwise
         # allocate its whole history up front); without recording they are scratch space.
+        self._n_support_records = len(support_dofs)
         self._records = self._allocate_records(min(self.n_steps_total, 1 << 14) if self.record else 1)
         self._last_call_force = np.zeros((n_p, 0))
 
@@ -463,7 +569,7 @@ class Simulator:
         damping = self.design_catenary.config.damping
         alpha, beta = damping.alpha_per_s, damping.beta_s
         a0, a1 = 4.0 / dt**2, 2.0 / dt
-        design = self.design_catenary
+        design = self._plant_fe  # the own track's droppers come first in it
         index = np.array(broken, dtype=np.int64)
         k_removed = design.dropper_stiffness_n_per_m[index]
         if self.modal is None:
@@ -474,7 +580,7 @@ class Simulator:
             damping_band = alpha * design.mass_band + beta * stiffness
             matrices = (stiffness + a1 * damping_band + a0 * design.mass_band, damping_band)
         else:
-            mod = self.modal
+            mod = self._plant_modal
             gamma = a0 + a1 * alpha
             stiffness_factor = 1.0 + a1 * beta
             mode_d = stiffness_factor * mod.mode_eigenvalue + gamma
@@ -501,7 +607,7 @@ class Simulator:
 
     def _allocate_records(self, n_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Buffers for (contact force, support uplift, head displacement) of ``n_steps`` steps."""
-        n_p, n_s = self.n_pantographs, len(self.catenary.support_x_m)
+        n_p, n_s = self.n_simulated_pantographs, self._n_support_records
         return np.zeros((n_p, n_steps)), np.zeros((n_s, n_steps)), np.zeros((n_p, n_steps))
 
     def _evolving_arrays(self) -> list[np.ndarray]:
@@ -513,7 +619,7 @@ class Simulator:
         for target, value in zip(self._evolving_arrays(), self._initial_values, strict=True):
             target[...] = value
         self._diagnostics[:] = 0
-        self._last_call_force = np.zeros((self.n_pantographs, 0))
+        self._last_call_force = np.zeros((self.n_simulated_pantographs, 0))
 
     def kernel_arrays(self) -> tuple[tuple, tuple, tuple, tuple, np.ndarray]:
         """(state, parameters, work, records, diagnostics) as the kernel takes them, for callers that
@@ -595,13 +701,14 @@ class Simulator:
     def catenary_state(self) -> tuple[np.ndarray, np.ndarray]:
         """FE DOF displacements (m, rad) from the static state and their rates (copies).
 
-        DOF numbering: ``self.catenary.contact_dofs`` / ``messenger_dofs``; the modal model's
-        reduced state is expanded to the FE DOFs.
+        DOF numbering: ``self.catenary.contact_dofs`` / ``messenger_dofs``; with a neighbouring track
+        the coupled system's (:class:`~pantogym.catenary.tracks.CoupledCatenary`, ``track_dof``).
+        The modal model's reduced state is expanded to the FE DOFs.
         """
         velocity = self._q2 - (2.0 / self.dt_s) * self._u  # q2 = a1 u + v
         if self.modal is None:
             return self._u.copy(), velocity
-        return self.modal.to_full(self._u), self.modal.to_full(velocity)
+        return self._plant_modal.to_full(self._u), self._plant_modal.to_full(velocity)
 
     @property
     def static_contact_height_m(self) -> tuple[np.ndarray, np.ndarray]:
@@ -621,9 +728,10 @@ class Simulator:
 
     # -- stepping --------------------------------------------------------------------------
     def _actuator_array(self, actuator_force_n: float | np.ndarray | None, n_steps: int) -> np.ndarray:
-        """Actuator forces as (n_steps, n_pantographs), from a number, (n_p,) or (n_steps, n_p)."""
+        """Actuator forces as (n_steps, n_simulated_pantographs), from a number, (n_p,) or (n_steps,
+        n_p) for the own train's pantographs (the neighbouring train's are passive: zero)."""
         if actuator_force_n is None:
-            return np.zeros((n_steps, self.n_pantographs))
+            return np.zeros((n_steps, self.n_simulated_pantographs))
         forces = np.asarray(actuator_force_n, dtype=float)
         shapes = ((), (self.n_pantographs,), (n_steps, self.n_pantographs))
         if forces.shape not in shapes:
@@ -633,7 +741,10 @@ class Simulator:
             )
         if not np.all(np.isfinite(forces)):
             raise ValueError(f"actuator_force_n must be finite, got {forces.tolist()}")
-        return np.ascontiguousarray(np.broadcast_to(forces, (n_steps, self.n_pantographs)))
+        own = np.broadcast_to(forces, (n_steps, self.n_pantographs))
+        if self.n_simulated_pantographs == self.n_pantographs:
+            return np.ascontiguousarray(own)
+        return np.concatenate([own, np.zeros((n_steps, self.n_simulated_pantographs - self.n_pantographs))], axis=1)
 
     def step(self, actuator_force_n: float | np.ndarray | None = None, n_steps: int = 1) -> np.ndarray:
         """Advance ``n_steps`` physics steps with the actuator forces in N: one value for every
@@ -683,17 +794,19 @@ class Simulator:
         time = (np.arange(k) + 1) * self.dt_s
         return SimulationResult(
             time_s=time,
-            position_m=self.start_x_m[:, None] + self.speed_m_per_s * time[None, :],
+            position_m=self.pantograph_start_x_m[:, None] + self.pantograph_velocity_m_per_s[:, None] * time[None, :],
             contact_force_n=self._records[0][:, :k].copy(),
             head_displacement_m=self._records[2][:, :k].copy(),
             support_uplift_m=self._records[1][:, :k].copy(),
-            support_x_m=np.array(self.catenary.support_x_m),
+            support_x_m=np.tile(self.catenary.support_x_m, self._n_support_records // len(self.catenary.support_x_m)),
             evaluation_range_m=self.catenary.config.evaluation_range_m,
             dt_s=self.dt_s,
             speed_kmh=self.speed_kmh,
             catenary=self.catenary.config.name,
             pantograph=self.pantograph.config.name,
             diagnostics=self.diagnostics,
+            pantograph_track=None if self.neighbour is None else self.pantograph_track.copy(),
+            support_track=None if self.neighbour is None else np.repeat([0, 1], len(self.catenary.support_x_m)),
         )
 
 
@@ -714,6 +827,7 @@ def simulate(
     disturbances: str | os.PathLike[str] | DisturbanceConfig | DrawnDisturbances | None = None,
     rng: np.random.Generator | int | None = None,
     progress: bool | None = None,
+    neighbour: str | os.PathLike[str] | NeighbourConfig | None = None,
 ) -> SimulationResult:
     """Run the simulator over the whole section and return the records.
 
@@ -735,5 +849,6 @@ def simulate(
         height_irregularity=height_irregularity,
         disturbances=disturbances,
         rng=rng,
+        neighbour=neighbour,
     )
     return sim.run(actuator_force_n, progress=progress)

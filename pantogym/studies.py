@@ -1,8 +1,8 @@
-"""Reproducible numerical studies: convergence, modal-exact agreement, speed, and what the realistic
-world does to the passive pantograph.
+"""Reproducible numerical studies: convergence, modal-exact agreement, speed, what the realistic
+world does to the passive pantograph, and what a train on a neighbouring track does to it.
 
-``pantogym convergence``, ``pantogym agreement``, ``pantogym bench`` and ``pantogym realism`` print
-what these return.
+``pantogym convergence``, ``pantogym agreement``, ``pantogym bench``, ``pantogym realism`` and
+``pantogym neighbour`` print what these return.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import statistics as pystats
 import time
 from dataclasses import dataclass
 
-from .config import load_catenary
-from .metrics import STATISTIC_KEYS
+from .config import load_catenary, load_neighbour
+from .metrics import STATISTIC_KEYS, lowpass, section_mask
 from .simulator import DEFAULT_DT_S, Simulator, simulate
 
 __all__ = [
@@ -30,6 +30,8 @@ __all__ = [
     "REALISM_SEEDS",
     "realism_study",
     "realism_markdown",
+    "NEIGHBOUR_CASES",
+    "neighbour_study",
 ]
 
 # (catenary, pantograph, speed in km/h): the validation cases and the modern benchmark.
@@ -543,3 +545,49 @@ def realism_markdown(study: list[dict]) -> str:
             )
         lines.append("")
     return "\n".join(lines)
+
+
+# (support structures, speed in km/h, direction, where the trains meet or how far ahead the other
+# runs in m): trains meeting mid-section (the evaluation section's middle) and at its start, and
+# running side by side and 100 m apart the same way.
+NEIGHBOUR_CASES = tuple(
+    (supports, speed, direction, place)
+    for supports in ("portal", "headspan")
+    for speed in (250.0, 300.0)
+    for direction, place in (("opposite", 300.0), ("opposite", 240.0), ("same", 0.0), ("same", 100.0))
+)
+
+
+def neighbour_study(
+    cases=NEIGHBOUR_CASES, *, catenary: str = "en50318-2002", pantograph: str = "en50318-2002", model: str = "modal"
+) -> list[dict]:
+    """How a passive train on the neighbouring track changes the own pantograph's contact force.
+
+    For each case the same coupled system (both tracks on the shared supports) runs twice, with the
+    other train and without it (``train.n_pantographs = 0``), so the difference is the other
+    train's alone and not the softer supports'. ``place``: for trains meeting, where (m) their
+    leading pantographs pass each other; running the same way, how far (m) the other train's is
+    ahead. Returns one row per case: the own pantograph's EN 50318 statistics with the other train,
+    their change, and the largest change of the 20 Hz-filtered force over the evaluation section.
+    """
+    rows = []
+    for supports, speed_kmh, direction, place in cases:
+        base = load_neighbour(supports)
+        length_m = load_catenary(catenary).section_length_m
+        v = speed_kmh / 3.6
+        offset_s = (2.0 * place - length_m) / v if direction == "opposite" else -place / v
+        runs = {}
+        for n in (0, 1):
+            train = dataclasses.replace(base.train, direction=direction, time_offset_s=offset_s, n_pantographs=n)
+            neighbour = dataclasses.replace(base, train=train)
+            runs[n] = simulate(catenary, pantograph, speed_kmh, model=model, progress=False, neighbour=neighbour)
+        alone, passing = runs[0].pantograph_statistics(0), runs[1].pantograph_statistics(0)
+        result = runs[1]
+        inside = section_mask(result.position_m[0], result.evaluation_range_m)
+        difference = lowpass(runs[1].contact_force_n[0] - runs[0].contact_force_n[0], result.dt_s)[inside]
+        row = {"supports": supports, "speed_kmh": speed_kmh, "direction": direction, "place_m": place, **passing}
+        for key in ("sigma", "max", "min", "uplift_support_mm"):
+            row[f"{key}_change"] = passing[key] - alone[key]
+        row["max_force_change_n"] = float(abs(difference).max())
+        rows.append(row)
+    return rows

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import scipy.linalg
@@ -12,7 +13,9 @@ import scipy.sparse.linalg
 
 from pantogym.catenary.model import build_catenary_model
 from pantogym.catenary.tracks import couple_modal, couple_tracks, track_models
-from pantogym.config import ConfigError, load_neighbour
+from pantogym.config import ConfigError, load_catenary, load_neighbour
+from pantogym.simulator import simulate
+from pantogym.studies import agreement_tolerance
 
 CATENARY = "en50318-2002"
 
@@ -168,3 +171,84 @@ def test_neighbour_config_errors(tmp_path):
     bad.write_text('name = "bad"\n[supports]\nstiffness_n_per_m = -1.0\n')
     with pytest.raises(ConfigError, match="supports.stiffness_n_per_m: must be > 0"):
         load_neighbour(bad)
+
+
+# -- the coupled system in the simulator and the environment ------------------------------------
+
+SPEED_KMH = 300.0
+
+
+def _neighbour(name: str, **train) -> object:
+    config = load_neighbour(name)
+    return dataclasses.replace(config, train=dataclasses.replace(config.train, **train))
+
+
+@pytest.fixture(scope="module")
+def single_runs():
+    return {model: simulate(CATENARY, CATENARY, SPEED_KMH, model=model, progress=False) for model in ("modal", "exact")}
+
+
+@pytest.mark.parametrize("model", ["modal", "exact"])
+def test_rigid_supports_reproduce_the_single_track_on_both(single_runs, model):
+    """Uncoupled, each track runs as alone: the own train as the single-track run, and the train on
+    the other track, entering at the far end the opposite way, as its mirror image (the EN 50318
+    section is symmetric). To round-off: the coupled system's band is wider, so its solves add in
+    another order (measured 2e-9 N modal, 5e-9 N exact)."""
+    single = single_runs[model]
+    both = simulate(CATENARY, CATENARY, SPEED_KMH, model=model, progress=False, neighbour=_with_supports("portal", rigid=True))
+    assert both.contact_force_n.shape == (2, single.contact_force_n.shape[1])
+    np.testing.assert_allclose(both.contact_force_n[0], single.contact_force_n[0], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(both.head_displacement_m[0], single.head_displacement_m[0], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(both.contact_force_n[1], single.contact_force_n[0], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(both.position_m[1], load_catenary(CATENARY).section_length_m - single.position_m[0], rtol=0, atol=1e-9)
+    assert list(both.pantograph_track) == [0, 1]
+    own, other = both.statistics()
+    assert own == pytest.approx(single.statistics()[0], abs=1e-6)
+    assert other["uplift_support_mm"] == pytest.approx(own["uplift_support_mm"], abs=1e-3)  # its own track's supports
+
+
+def test_a_passing_train_reaches_the_own_track_through_soft_supports():
+    """Headspans: the other train changes the own contact force (it passes at mid-section); on rigid
+    supports it does not, to round-off."""
+    runs = {}
+    for supports in ("headspan", "rigid"):
+        base = load_neighbour("headspan") if supports == "headspan" else _with_supports("headspan", rigid=True)
+        for n in (0, 1):
+            config = dataclasses.replace(base, train=dataclasses.replace(base.train, n_pantographs=n))
+            runs[supports, n] = simulate(CATENARY, CATENARY, SPEED_KMH, progress=False, neighbour=config).contact_force_n[0]
+    coupled = np.abs(runs["headspan", 1] - runs["headspan", 0]).max()
+    uncoupled = np.abs(runs["rigid", 1] - runs["rigid", 0]).max()
+    assert coupled > 5.0 and uncoupled < 1e-9, (coupled, uncoupled)
+
+
+def test_modal_agrees_with_exact_on_coupled_tracks():
+    """The modal issue's agreement tolerances (2 %, 1 N below 50 N, 1 mm uplift) on the strongly
+    coupled case, both trains' statistics."""
+    stats = {
+        model: simulate(CATENARY, CATENARY, SPEED_KMH, model=model, progress=False, neighbour="headspan").statistics()
+        for model in ("modal", "exact")
+    }
+    for p in range(2):
+        for key, exact in stats["exact"][p].items():
+            assert abs(stats["modal"][p][key] - exact) <= agreement_tolerance(key, exact) + 1e-12, (p, key, stats["modal"][p][key], exact)
+
+
+def test_env_with_a_neighbouring_train():
+    """The agent's plant gains the other track and train; its observation, actions, reward and
+    statistics stay its own train's, and a passive pass equals the simulator's run."""
+    kwargs = dict(disturbances=None, sensor_noise_n=0.0)
+    env = gym.make("pantogym/Pantograph-v1", neighbour="headspan", **kwargs)
+    alone = gym.make("pantogym/Pantograph-v1", **kwargs)
+    obs, _ = env.reset(seed=3)
+    assert env.observation_space == alone.observation_space and env.action_space == alone.action_space
+    assert obs.shape == alone.reset(seed=3)[0].shape
+    done, info = False, {}
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(np.zeros(1, dtype=np.float32))
+        done = terminated or truncated
+    assert truncated and not terminated
+    assert len(info["statistics"]) == 1
+    sim = env.unwrapped.simulator
+    assert sim.n_simulated_pantographs == 2
+    reference = simulate("benchmark-2015", "benchmark-2015", 320.0, progress=False, neighbour="headspan")
+    np.testing.assert_allclose(sim.result().contact_force_n, reference.contact_force_n[:, : sim.step_index], rtol=0, atol=1e-9)

@@ -206,6 +206,8 @@ class CoupledCatenary:
         dropper_contact_dof, dropper_messenger_dof, dropper_stiffness_n_per_m, dropper_tension_n:
             both tracks' droppers, track 0's first.
         support_contact_dof: (2 n_s,) the contact wire's DOF at each support, track 0's first.
+        own_variant_dof: the DOF in ``tracks[0]`` of each DOF of the own track's model as given to
+            :func:`couple_tracks` (they differ where that one holds its messenger fixed at the supports).
     """
 
     tracks: tuple[CatenaryModel, CatenaryModel]
@@ -220,10 +222,16 @@ class CoupledCatenary:
     dropper_stiffness_n_per_m: np.ndarray
     dropper_tension_n: np.ndarray
     support_contact_dof: np.ndarray
+    own_variant_dof: np.ndarray
 
     @property
     def n_dofs(self) -> int:
         return self.mass_band.shape[1]
+
+    @property
+    def own_dof(self) -> np.ndarray:
+        """The composite DOF of each DOF of the own track's model as given (its loads' rows map through it)."""
+        return self.track_dof[0][self.own_variant_dof]
 
     @property
     def station_x_m(self) -> np.ndarray:
@@ -250,6 +258,21 @@ def _support_dofs(model: CatenaryModel) -> tuple[np.ndarray, np.ndarray]:
 
 def _map(dof_map: np.ndarray, dofs: np.ndarray) -> np.ndarray:
     return np.where(dofs >= 0, dof_map[np.maximum(dofs, 0)], -1)
+
+
+def _dof_map(source: CatenaryModel, target: CatenaryModel) -> np.ndarray:
+    """The DOF in ``target`` of each DOF of ``source``, two builds of one line (by station and wire)."""
+    out = np.full(source.n_dofs, -1, dtype=np.int64)
+    for a, b in (
+        (source.contact_dofs, target.contact_dofs),
+        (source.messenger_dofs, target.messenger_dofs),
+        (source.stitch_dofs, target.stitch_dofs),
+    ):
+        keep = a >= 0
+        out[a[keep]] = b[keep]
+    if np.any(out < 0):
+        raise AssertionError("a DOF of the given model has none in its rebuild")
+    return out
 
 
 def couple_tracks(own: CatenaryModel, neighbour: NeighbourConfig) -> CoupledCatenary:
@@ -281,6 +304,7 @@ def couple_tracks(own: CatenaryModel, neighbour: NeighbourConfig) -> CoupledCate
         dropper_stiffness_n_per_m=np.concatenate([m.dropper_stiffness_n_per_m for m in models]),
         dropper_tension_n=np.concatenate([m.dropper_tension_n for m in models]),
         support_contact_dof=np.concatenate([_map(td[t], m.support_contact_dof) for t, m in enumerate(models)]),
+        own_variant_dof=_dof_map(own, models[0]),
     )
 
 
@@ -328,6 +352,17 @@ class CoupledModal:
     n_modes = property(lambda self: self.mode_eigenvalue.shape[0])
     n_dofs = property(lambda self: self.n_boundary + self.n_modes)
     segment_layout = ModalCatenary.segment_layout
+
+    def project_own(self, rows: np.ndarray, cols: np.ndarray, values: np.ndarray, n_cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reduced generalized forces of FE loads on the own track given as triplets over the DOFs
+        of its model as given to :func:`couple_tracks` (as :meth:`ModalCatenary.project`), over
+        the composite reduced DOFs."""
+        own = self.tracks[0]
+        r, c, v = own.project(self.coupled.own_variant_dof[rows], cols, values, n_cols)
+        boundary = r < own.n_boundary
+        composite = np.where(boundary, 0, self.n_boundary + self.mode_offset[0] + r - own.n_boundary)
+        composite[boundary] = self.boundary_dof[0][r[boundary]]
+        return composite, c, v
 
     def to_full(self, reduced: np.ndarray) -> np.ndarray:
         """Composite FE DOF values (:class:`CoupledCatenary` numbering) of a reduced state vector."""

@@ -132,6 +132,7 @@ class ControlBatch:
         self.simulators = list(simulators)
         sim = self.simulators[0]
         self.n_copies, self.n_pantographs = len(self.simulators), sim.n_pantographs
+        n_all = sim.n_simulated_pantographs  # a neighbouring train's follow the own ones: passive, in the physics only
         self.dt_s = sim.dt_s
         self.substeps = int(round(control_period_s / sim.dt_s))
         self.actuator = actuator
@@ -156,6 +157,7 @@ class ControlBatch:
         ints[control.P_FRAME_MASS] = sim.pantograph.frame_mass
         ints[control.P_FILTERED_REWARD] = int(filtered_reward)
         ints[control.P_STATE_BLOCK] = state_block
+        ints[control.P_OWN_PANTOGRAPHS] = self.n_pantographs
         self.preview_m = np.asarray(preview_m, dtype=float)
         self.train_bus_ahead = train_bus_ahead(self.controlled, train_bus)
         self.train_bus_preview_m = np.asarray(train_bus_preview_m if train_bus else (), dtype=float)
@@ -184,8 +186,8 @@ class ControlBatch:
             if s.kernel is not sim.kernel or s.dt_s != sim.dt_s:
                 raise ValueError("the simulators of a batch must share their arguments")
             env_state = (
-                np.zeros(self.n_pantographs), np.zeros((self.delay_periods, self.n_pantographs)), np.zeros(1, dtype=np.int64),
-                np.zeros((self.n_pantographs, self.reward_sos.shape[0], 2)), np.zeros(self.n_pantographs), np.zeros(self.n_pantographs),
+                np.zeros(n_all), np.zeros((self.delay_periods, n_all)), np.zeros(1, dtype=np.int64),
+                np.zeros((n_all, self.reward_sos.shape[0], 2)), np.zeros(n_all), np.zeros(n_all),
                 np.zeros(n_records), np.zeros((n_records, self.n_pantographs)), np.zeros(1, dtype=np.int64),
             )  # fmt: skip
             self._env_states.append(env_state)
@@ -262,7 +264,7 @@ class ControlBatch:
             raise SimulationError(f"copy {i} reached the end of its pass; reset it before stepping")
         obs = np.zeros((self.n_copies, self.observation_size), dtype=np.float32)
         terms = np.zeros((self.n_copies, 4))
-        forces = np.zeros((self.n_copies, 2, self.n_pantographs))
+        forces = np.zeros((self.n_copies, 2, self.simulators[0].n_simulated_pantographs))
         self._status[:] = STATUS_OK
         threads = threads and self.n_copies > 1  # one copy: no thread launch
         control.control_step(threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, forces, self._status)
@@ -280,7 +282,8 @@ class ControlBatch:
             charge = termination_charge_per_step(step_reward, self.loss_weight, self.effort_weight) * (steps_left // self.substeps)
             terms[terminated, 3] = charge[terminated]
         reward = np.where(active, step_reward + terms[:, 3], 0.0)
-        return StepReport(obs, reward, terms, terminated, truncated, forces[:, 0], forces[:, 1])
+        own = slice(self.n_pantographs)
+        return StepReport(obs, reward, terms, terminated, truncated, forces[:, 0, own], forces[:, 1, own])
 
     def env_state(self, i: int) -> tuple[np.ndarray, ...]:
         """Copy ``i``'s actuator, sensor, reward-filter and train-bus arrays (live; see pantogym.kernels.control)."""
@@ -290,12 +293,12 @@ class ControlBatch:
         return self.simulators[i].steps_left
 
     def actuator_force_n(self, i: int) -> np.ndarray:
-        """Actuator force of each pantograph of copy ``i`` now, in N (a copy)."""
-        return self._env_states[i][0].copy()
+        """Actuator force of each own pantograph of copy ``i`` now, in N (a copy)."""
+        return self._env_states[i][0][: self.n_pantographs].copy()
 
     def contact_force_n(self, i: int) -> np.ndarray:
-        """Raw contact force of each pantograph of copy ``i`` at the last physics step, in N (a copy)."""
-        return self.simulators[i].contact_force_n
+        """Raw contact force of each own pantograph of copy ``i`` at the last physics step, in N (a copy)."""
+        return self.simulators[i].contact_force_n[: self.n_pantographs]
 
     def episode_statistics(self, i: int) -> list[dict[str, float]]:
         """EN 50318/50367 statistics of copy ``i``'s pass so far per pantograph, with its RMS actuator
@@ -305,7 +308,7 @@ class ControlBatch:
         result = sim.result()
         effort_sq = self._env_states[i][5]
         stats = []
-        for p in range(result.n_pantographs):
+        for p in range(self.n_pantographs):  # the own train's
             covered = section_mask(result.position_m[p], result.evaluation_range_m).sum() >= MIN_STATISTICS_SAMPLES
             s = result.pantograph_statistics(p) if covered else {}
             s["rms_actuator_n"] = float(np.sqrt(effort_sq[p] / max(sim.step_index, 1)))

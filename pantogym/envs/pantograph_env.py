@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..arguments import non_negative_number, positive_number
-from ..config import ActuatorConfig, CatenaryConfig, ConfigError, DisturbanceConfig, PantographConfig, load_actuator
+from ..config import ActuatorConfig, CatenaryConfig, ConfigError, DisturbanceConfig, NeighbourConfig, PantographConfig, load_actuator
 from ..disturbances import NOMINAL, disturbance_config
 from ..simulator import DEFAULT_DT_S, MODELS, Simulator
 from .batch import FAILURE_HEIGHT_M, OBSERVATION_PER_PANTOGRAPH, ControlBatch, draw_sensor_noise, train_bus_ahead
@@ -67,6 +67,13 @@ class PantographEnv(gym.Env):
     ``disturbances=None`` is the ideal line (as v0), ``disturbances={"wire_wind": False}`` turns
     single disturbances off (names: ``pantogym.config.DISTURBANCE_SWITCHES``), and a config name,
     path or :class:`~pantogym.config.DisturbanceConfig` chooses other magnitudes.
+
+    ``neighbour`` (a :class:`~pantogym.config.NeighbourConfig`: name such as ``"portal"`` or
+    ``"headspan"``, path or loaded; default None) hangs a second track from the same support
+    structures, with a passive train of its own (:mod:`pantogym.catenary.tracks`): it excites the
+    own track through the supports, and the agent neither observes nor controls it, nor is
+    rewarded for its contact force; it ends the episode only if its head leaves the wire (see
+    Episode End). The disturbances act on the own track.
 
     ## Action Space
 
@@ -153,7 +160,7 @@ class PantographEnv(gym.Env):
     ## Episode End
 
     ``truncated=True`` when the leading pantograph reaches the end of the section (one pass).
-    ``terminated=True`` only if a pantograph head leaves +/-``failure_height_m`` (default 0.5 m)
+    ``terminated=True`` only if a pantograph head (a neighbouring train's too) leaves +/-``failure_height_m`` (default 0.5 m)
     around the contact wire's design height: the pantograph has left the wire, and the model no
     longer describes it. At the end,
     ``info["statistics"]`` holds, per pantograph, the EN 50318/50367 statistics of the pass from
@@ -176,11 +183,12 @@ class PantographEnv(gym.Env):
     ``preview_m``, ``observation`` (``"measured"``, ``"pantograph"`` or ``"full"``), ``train_bus``
     (True: the pantograph ahead's measurements, see Observation Space; ValueError with one
     pantograph, which has none ahead) and ``train_bus_preview_m`` (distances in m, each >= 0 and
-    shorter than ``spacing_m``; only with ``train_bus=True``), ``disturbances`` (see The World),
-    ``render_mode``.
+    shorter than ``spacing_m``; only with ``train_bus=True``), ``disturbances`` and ``neighbour``
+    (see The World), ``render_mode``.
 
     ## Version History
 
+    * v1, later: the ``neighbour`` option (off by default: the plant is unchanged).
     * v1, later: the ``train_bus`` option (off by default: the observations are unchanged).
     * v1: the realistic world (see The World: a seed draws the line); the pantograph's observed
       displacements are relative to the roof; a terminated episode is charged for the rest of the
@@ -216,6 +224,7 @@ class PantographEnv(gym.Env):
         train_bus: bool = False,
         train_bus_preview_m: tuple[float, ...] | list[float] | None = None,
         disturbances: str | os.PathLike[str] | DisturbanceConfig | Mapping[str, bool] | None = NOMINAL,
+        neighbour: str | os.PathLike[str] | NeighbourConfig | None = None,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -261,7 +270,7 @@ class PantographEnv(gym.Env):
         self._force_reference_arg = None if force_reference_n is None else positive_number("force_reference_n", force_reference_n)
         self._simulator_args = dict(
             catenary=catenary, pantograph=pantograph, speed_kmh=speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m, model=model,
-            disturbances=disturbance_config(disturbances),
+            disturbances=disturbance_config(disturbances), neighbour=neighbour,
         )  # fmt: skip
         self.actuator_config = load_actuator(actuator)
         self._simulator_args["actuator_on"] = self.actuator_config.applied_to

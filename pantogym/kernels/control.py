@@ -8,11 +8,13 @@ the copies (or serially). Each copy is one tuple in a numba typed list (see
 
 ``env_state`` = (actuator force (n_p,), delay queue (n_delay, n_p), queue index (1,), reward
 filter state (n_p, n_sections, 2), sensor filter state (n_p,), sum of squared actuator forces
-(n_p,), the train bus's record: time of each observation (n_record,) in s, every pantograph's
-measured contact force then (n_record, n_p) in N, and the number of records (1,); n_record = 0
-without the train bus); ``sim_state``, ``sim_work``, ``records`` and ``diagnostics`` are the simulator's own
-arrays (:meth:`pantogym.simulator.Simulator.kernel_arrays`), so the simulator object sees every
-step. The plant's parameters (``sim_params``) and the environment's (``env_params``) are each copy's
+(n_p,), the train bus's record: time of each observation (n_record,) in s, every own pantograph's
+measured contact force then (n_record, n_own) in N, and the number of records (1,); n_record = 0
+without the train bus); n_p counts every simulated pantograph, the own train's n_own first (a
+neighbouring train's are passive, and neither observed nor rewarded). ``sim_state``, ``sim_work``,
+``records`` and ``diagnostics`` are the simulator's own arrays
+(:meth:`pantogym.simulator.Simulator.kernel_arrays`), so the simulator object sees every step.
+The plant's parameters (``sim_params``) and the environment's (``env_params``) are each copy's
 own: in the realistic world every copy runs on its own drawn line, and a reset replaces its tuple
 (:func:`set_copy`). They travel inside the typed list because unboxing a tuple of some fifty
 arrays at every call would cost about as much as a physics step.
@@ -47,7 +49,8 @@ N_FLOAT_PARAMS = 10
 P_FRAME_MASS = 0  # index of the frame mass the observation reports
 P_FILTERED_REWARD = 1  # 1: the reward sees the 20 Hz low-passed force, 0: the raw force
 P_STATE_BLOCK = 2  # after the measured block: 0 nothing, 1 every pantograph mass, 2 those and the catenary's state
-N_INT_PARAMS = 3
+P_OWN_PANTOGRAPHS = 3  # the own train's pantographs, the first of the simulated ones (a neighbouring train's follow)
+N_INT_PARAMS = 4
 # the simulator state's fixed slots (the same in both kernels' state tuple, see common.advance_steps)
 SIM_INT_STATE, SIM_Z, SIM_ZV, SIM_FORCE = 8, 9, 10, 12
 N_MEASURED = 9  # measured entries per controlled pantograph, before the preview
@@ -186,7 +189,7 @@ def observe(env_state, sim_state, env_params, noise_n, obs):
                 obs[o + b] = force / reference / scales[4]
             o += bus_preview.shape[0]
     if ints[P_STATE_BLOCK] >= 1:
-        for p in range(z.shape[0]):
+        for p in range(ints[P_OWN_PANTOGRAPHS]):
             roof_z = roof[step, p, 0] if moving_roof else 0.0
             roof_v = roof[step, p, 1] if moving_roof else 0.0
             for m in range(z.shape[1]):
@@ -233,7 +236,8 @@ def _control_step_one(n_sub, action, noise_n, copy, obs, terms, forces_out):
     reference = floats[P_FORCE_REFERENCE_N]
     force_sum = 0.0
     lost = 0
-    for p in range(n_p):
+    n_own = ints[P_OWN_PANTOGRAPHS]  # the reward is the own train's: a neighbouring train's force is not
+    for p in range(n_own):
         for k in range(n_sub):
             e = (seen[p, k] - reference) / reference
             force_sum += e * e
@@ -242,12 +246,12 @@ def _control_step_one(n_sub, action, noise_n, copy, obs, terms, forces_out):
     effort = 0.0
     for c in range(action.shape[0]):
         effort += action[c] * action[c]
-    terms[0] = -force_sum / (n_p * n_sub)
-    terms[1] = -floats[P_LOSS_WEIGHT] * lost / (n_p * n_sub)
+    terms[0] = -force_sum / (n_own * n_sub)
+    terms[1] = -floats[P_LOSS_WEIGHT] * lost / (n_own * n_sub)
     terms[2] = -floats[P_EFFORT_WEIGHT] * effort / action.shape[0]
     z = sim_state[SIM_Z]
     failed = 0.0
-    for p in range(n_p):
+    for p in range(n_p):  # a neighbouring train's head off the wire too: the model no longer describes the plant
         if abs(z[p, z.shape[1] - 1]) > floats[P_FAILURE_HEIGHT_M]:
             failed = 1.0
     terms[3] = failed
