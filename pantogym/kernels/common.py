@@ -8,9 +8,25 @@ S u+ = M q1 + C q2 + f with S = K + a1 C + a0 M, q1 = a0 u + a2 v + a and q2 = a
 iterate on the slack-dropper set (factor, solve, contact forces, check the droppers), move the
 catenary and the pantographs on, record. What differs between the catenary models (the
 right-hand side, the wire's response at the contact points, the state update) it takes as njit
-functions, ``model_scratch``, ``begin_step``, ``contact_responses``, ``add_contact_responses`` and
-``advance_catenary``, with the model's own arrays in the last entry of the parameter tuple (see
-:mod:`.exact`, :mod:`.modal`). It is inlined into each model's kernel, so they are plain calls.
+functions, the model's *parts* (see :mod:`.exact`, :mod:`.modal`): ``model_arrays`` picks, once
+per call, the arrays each step part works on (a tuple per part, in the part's argument order),
+and the step parts ``begin_step``, ``update_columns``, ``contact_responses``,
+``add_contact_responses`` and ``advance_catenary`` get them at every step as plain array
+arguments (``part(*its_arrays)``). The skeleton is inlined into each model's kernel (numba IR),
+so the parts are direct calls of compiled functions, cached with the kernel.
+
+Why this shape: numba counts the references of every array bound to a variable (an atomic add
+on the array's memory information, and another when the variable dies), and a function's array
+arguments are bound on entry. Its reference-count pruning removes such a pair only where nothing
+can leave the function between the two. So a step part must not unpack tuples (every array of
+the tuple would be counted, at every step), must not be inlined by numba itself
+(``inline="always"`` binds its parameters to new variables: the same) and must not call a
+function that may raise (the way out of the call keeps its arguments' counts): the helpers the
+parts call are inlined by LLVM (``forceinline``: :func:`newmark_advance`, ``modal._modes_pass``),
+the wire loads are the skeleton's, and only ``update_columns``, which solves, keeps its few
+counts. Each part's arrays are picked once per call and passed on unpacked (``part(*arrays)``
+and no other argument: a mixed call builds a new tuple, counted again). Done otherwise, some 150
+atomic operations a step cost about 10 % of a modal step.
 """
 
 from __future__ import annotations
@@ -244,7 +260,8 @@ def solve_contact(gap0, coupling, head_compliance, k_c, force):
             break
 
 
-@njit(cache=True)
+# forceinline: inlined into the models' advance_catenary, which then calls nothing (see the module docstring)
+@njit(cache=True, forceinline=True)
 def newmark_advance(u, q1, q2, u_new, a0, a1, a2, start, stop):
     """Move the catenary state to the new time, for DOFs ``start`` to ``stop``.
 
@@ -307,7 +324,7 @@ def add_wire_loads(rhs_b, rhs_q, n_b, t, load_dt, series, rows, cols, values, zo
 # values (a function passed on as a value is a pointer, which numba's on-disk cache cannot keep)
 @njit(cache=True, inline="always")
 def advance_steps(
-    model_scratch, begin_step, contact_responses, add_contact_responses, advance_catenary,
+    model_arrays, begin_step, update_columns, contact_responses, add_contact_responses, advance_catenary,
     n_steps, actuator_force_n, state, params, work, out, diagnostics,
 ):  # fmt: skip
     """Advance ``n_steps`` physics steps of a catenary model with N pantographs; returns a STATUS_* code.
@@ -346,22 +363,32 @@ def advance_steps(
     model's. ``out`` = (force_out (n_p, n_steps), uplift_out (n_s, n_steps), head_out (n_p,
     n_steps)): column ``i`` of each is written at step ``i``.
 
-    The model's functions take the model's arrays ``model`` = ``params[-1]``, ``work``, its
-    scratch and the contact points, and what else they need: ``model_scratch(model, work, n_p)``
-    the model's scratch arrays and its views of ``work`` (a tuple), made once per call; ``begin_step(t, coefficients, model,
-    work, scratch, contact, u, q1, q2, int_state, wire_loads, wire_load_dt, zone_load)`` the step's
-    slack-independent right-hand side (work row 0, with the wire loads at time t) and what the
-    contact points need; ``contact_responses(coefficients, model, work, scratch, contact, factor,
-    columns, column_key, z0, gap0, coupling)`` each pantograph's gap without contact force
-    ``gap0`` (from the solution in work row 2 and the pantographs' predicted heads ``z0``) and the
-    wire's compliance between contact points ``coupling`` (n_p, n_p); ``add_contact_responses(model,
-    work, scratch, contact, columns, force)`` the contact forces' response into work row 2;
-    ``advance_catenary(coefficients, model, work, scratch, contact, u, q1, q2, force)`` the move to
-    the new time from the solution. ``coefficients`` = (dt, a0, a1, a2, alpha, beta_r, gamma,
-    stiffness_factor); ``contact`` = (pantograph_wire, element (n_p,), n_values (n_p,), FE DOFs
-    (n_p, 4), shape values (n_p, 4), static height (n_p,)) of the contact points at the new time
-    (:func:`contact_shape`). Each gets only what it uses: numba counts the references of every
-    array passed to a function, at every call.
+    The model's parts (see the module docstring for why they look as they do):
+
+    * ``model_arrays(model, work, state, contact, step_arrays, coefficients)``, once per call, before
+      the first step: anything the model keeps in ``work`` made if it is not there yet, and
+      (mode_rows, then a tuple of arrays for each step part below, in the part's argument order;
+      scalars may be among them). ``mode_rows`` is where the wire loads' rows from n_b on go
+      (:func:`add_wire_loads`). It gets the model's arrays ``model`` = ``params[-1]``, ``work``,
+      ``state``, the contact points ``contact`` = (pantograph_wire, element (n_p,), n_values (n_p,),
+      FE DOFs (n_p, 4), shape values (n_p, 4), static height (n_p,)) at the new time (rewritten
+      at each step, :func:`contact_shape`), ``step_arrays`` = (z0, the pantographs' predicted
+      positions (:func:`predict_pantographs`), gap0 (n_p,), coupling (n_p, n_p), force (n_p,),
+      the contact forces) and ``coefficients`` = (dt, a0, a1, a2, alpha, beta_r, gamma,
+      stiffness_factor). Scratch arrays and views of ``work`` are made here (a view made in a
+      step part would be counted at every step).
+    * ``begin_step``: the state's part of the right-hand side into work row 0 (the skeleton then
+      adds the wire loads at the new time) and what the contact points need;
+    * ``update_columns``, in each slack iteration: the cached wire responses ``columns`` for the
+      pantographs whose ``column_key`` no longer fits (after a refactorisation: none does);
+    * ``contact_responses``: each pantograph's gap without contact force into ``gap0`` (from the
+      solution in work row 2 and ``z0``) and the wire's compliance between the contact points
+      into ``coupling``;
+    * ``add_contact_responses``: the response to ``force`` into work row 2;
+    * ``advance_catenary``: the catenary's state at the new time, from the solution and ``force``.
+
+    The step parts are compiled functions (``njit(cache=True)``), not ``inline="always"``: that
+    would bind their arguments to new variables, counted at every step.
     """
     u, q1, q2, slack, factor, factor_slack, columns, column_key, int_state, z, zv, za, contact_force_n = state
     taut, droppers, geometry, support_dofs, pantographs, loads, scalars, _ = params
@@ -395,16 +422,17 @@ def advance_steps(
     elements = np.zeros(n_p, dtype=np.int64)
     static_height = np.zeros(n_p)
     contact = (pantograph_wire, elements, n_values, dofs, values, static_height)
-    model = params[7]
-    wire_loads = loads[1:]
     wire_load_dt = scalars[4]
-    scratch = model_scratch(model, work, n_p)
     z0 = np.zeros((n_p, n_m))
     head_compliance = np.zeros(n_p)
     gap0 = np.zeros(n_p)
     coupling = np.zeros((n_p, n_p))
     force = np.zeros(n_p)
     zone_load = np.empty(loads[1].shape[1])
+    wire_load_series, wire_load_rows, wire_load_cols, wire_load_values = loads[1:]
+    mode_rows, begin_arrays, column_arrays, response_arrays, add_arrays, advance_arrays = model_arrays(
+        params[7], work, state, contact, (z0, gap0, coupling, force), coefficients
+    )
     for p in range(n_p):
         head_compliance[p] = p_effective_inverse[head, head]
 
@@ -421,7 +449,8 @@ def advance_steps(
             n_values[p] = nv
             elements[p] = e
             static_height[p] = static_height_at(e, nv, values, p, contact_height, contact_slope, w, is_beam)
-        begin_step(t, coefficients, model, work, scratch, contact, u, q1, q2, int_state, wire_loads, wire_load_dt, zone_load)
+        begin_step(*begin_arrays)
+        add_wire_loads(rhs, mode_rows, n_b, t, wire_load_dt, wire_load_series, wire_load_rows, wire_load_cols, wire_load_values, zone_load)
 
         # The slack set: solve with a trial set, check every dropper, until they agree.
         for d in range(n_d):
@@ -437,12 +466,13 @@ def advance_steps(
                 return STATUS_NOT_POSITIVE_DEFINITE
             if refactored:
                 column_key[:] = -1
+            update_columns(*column_arrays)
             rr[:] = rhs
             add_slack_forces(rr, trial, dropper_c, dropper_m, dropper_k, dropper_t0, beta_r, q2)
             band_ldl_solve(factor, rr, solution)
-            contact_responses(coefficients, model, work, scratch, contact, factor, columns, column_key, z0, gap0, coupling)
+            contact_responses(*response_arrays)
             solve_contact(gap0, coupling, head_compliance, k_c, force)
-            add_contact_responses(model, work, scratch, contact, columns, force)
+            add_contact_responses(*add_arrays)
             if check_droppers(
                 solution, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations
             ):
@@ -450,7 +480,7 @@ def advance_steps(
                 break
         count_iterations(diagnostics, iterations, converged)
 
-        advance_catenary(coefficients, model, work, scratch, contact, u, q1, q2, force)
+        advance_catenary(*advance_arrays)
         slack[:] = trial
         finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
         record_step(step, force, z, u, support_dofs, contact_force_n, force_out, head_out, uplift_out)

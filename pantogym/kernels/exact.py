@@ -26,34 +26,39 @@ from __future__ import annotations
 from numba import njit
 
 from .banded import band_ldl_solve_many, band_symmetric_matvec2
-from .common import add_wire_loads, advance_steps, newmark_advance
+from .common import advance_steps, newmark_advance
 
 
 @njit(cache=True)
-def _scratch(model, work, n_p):
-    """The full model's views of ``work``: the right-hand side and the solution (made once per call:
-    a view costs a reference count)."""
-    return work[0][0], work[0][2]
-
-
-@njit(cache=True)
-def _begin_step(t, coefficients, model, work, scratch, contact, u, q1, q2, int_state, wire_loads, wire_load_dt, zone_load):
-    """The slack-independent right-hand side M q1 + C q2 + wire loads at time ``t``, into work row 0."""
-    wire_load_series, wire_load_rows, wire_load_cols, wire_load_values = wire_loads
+def _arrays(model, work, state, contact, step_arrays, coefficients):
+    """The model's part once per call (see common.advance_steps): the arrays of each step part, in
+    its argument order."""
     mass_band, damping_band = model
-    r = scratch[0]
-    band_symmetric_matvec2(mass_band, q1, damping_band, q2, r)
-    add_wire_loads(r, r, r.shape[0], t, wire_load_dt, wire_load_series, wire_load_rows, wire_load_cols, wire_load_values, zone_load)
+    r, ubar = work[0][0], work[0][2]  # the right-hand side, the solution
+    u, q1, q2, factor, columns, column_element = state[0], state[1], state[2], state[4], state[6], state[7]
+    z0, gap0, coupling, force = step_arrays
+    _, elements, n_cv, cdofs, cvals, static_height = contact
+    return (
+        r,  # no mode rows: every wire load goes to a row of the right-hand side
+        (mass_band, damping_band, q1, q2, r),
+        (factor, columns, column_element, elements, n_cv, cdofs),
+        (elements, n_cv, cdofs, cvals, static_height, ubar, columns, z0, gap0, coupling),
+        (n_cv, cvals, ubar, columns, force),
+        (coefficients, u, q1, q2, ubar),
+    )
 
 
 @njit(cache=True)
-def _contact_responses(coefficients, model, work, scratch, contact, factor, columns, column_element, z0, gap0, coupling):
-    """The wire's response to unit contact forces (S^-1 N, cached per element of each pantograph),
-    the gaps without contact force and the compliances between the contact points."""
-    _, elements, n_cv, cdofs, cvals, static_height = contact
-    ubar = scratch[1]
-    n_p, head = z0.shape[0], z0.shape[1] - 1
-    for p in range(n_p):
+def _begin_step(mass_band, damping_band, q1, q2, r):
+    """The state's part of the right-hand side, M q1 + C q2, into work row 0 ``r`` (the skeleton adds the wire loads)."""
+    band_symmetric_matvec2(mass_band, q1, damping_band, q2, r)
+
+
+@njit(cache=True)
+def _update_columns(factor, columns, column_element, elements, n_cv, cdofs):
+    """S^-1 N at the FE DOFs of each pantograph's element into ``columns`` where ``column_element``
+    is not that element."""
+    for p in range(elements.shape[0]):
         old = column_element[p]
         if old != elements[p]:
             # Into the next element, its left node is the old one's right node (moving forward);
@@ -74,6 +79,13 @@ def _contact_responses(coefficients, model, work, scratch, contact, factor, colu
                     unit[j, cdofs[p, j]] = 1.0
             band_ldl_solve_many(factor, unit[first:last], unit[first:last])
             column_element[p] = elements[p]
+
+
+@njit(cache=True)
+def _contact_responses(elements, n_cv, cdofs, cvals, static_height, ubar, columns, z0, gap0, coupling):
+    """The gaps without contact force from the solution ``ubar`` and the compliances between the
+    contact points, from the wire's response to unit contact forces ``columns`` (S^-1 N)."""
+    n_p, head = z0.shape[0], z0.shape[1] - 1
     for p in range(n_p):
         w = 0.0
         for j in range(n_cv[p]):
@@ -92,25 +104,22 @@ def _contact_responses(coefficients, model, work, scratch, contact, factor, colu
 
 
 @njit(cache=True)
-def _add_contact_responses(model, work, scratch, contact, columns, force):
-    """The contact forces' response, sum_p F_p S^-1 N_p, into the solution (work row 2)."""
-    n_cv, cvals = contact[2], contact[4]
-    ubar = scratch[1]
+def _add_contact_responses(n_cv, cvals, ubar, columns, force):
+    """The contact forces' response, sum_p F_p S^-1 N_p, into the solution ``ubar`` (work row 2)."""
     n = ubar.shape[0]
     for p in range(force.shape[0]):
         for j in range(n_cv[p]):
             fj = force[p] * cvals[p, j]
             if fj != 0.0:
-                col = columns[p, j]
                 for i in range(n):
-                    ubar[i] += fj * col[i]
+                    ubar[i] += fj * columns[p, j, i]
 
 
 @njit(cache=True)
-def _advance_catenary(coefficients, model, work, scratch, contact, u, q1, q2, force):
-    """The catenary state at the new time (every DOF is solved)."""
+def _advance_catenary(coefficients, u, q1, q2, ubar):
+    """The catenary state at the new time from the solution ``ubar`` (every DOF is solved)."""
     _, a0, a1, a2 = coefficients[:4]
-    newmark_advance(u, q1, q2, scratch[1], a0, a1, a2, 0, u.shape[0])
+    newmark_advance(u, q1, q2, ubar, a0, a1, a2, 0, u.shape[0])
 
 
 @njit(cache=True)
@@ -125,6 +134,6 @@ def advance_exact(n_steps, actuator_force_n, state, params, work, out, diagnosti
     (of the pantograph's wire).
     """
     return advance_steps(
-        _scratch, _begin_step, _contact_responses, _add_contact_responses, _advance_catenary,
+        _arrays, _begin_step, _update_columns, _contact_responses, _add_contact_responses, _advance_catenary,
         n_steps, actuator_force_n, state, params, work, out, diagnostics,
     )  # fmt: skip

@@ -25,14 +25,15 @@ import numpy as np
 from numba import njit
 
 from .banded import band_ldl_solve_many, band_symmetric_matvec2
-from .common import add_wire_loads, advance_steps, newmark_advance
+from .common import advance_steps, newmark_advance
 
 # Fused multiply-adds in the loop over the modes (about 8 % of a step's time). Not 'reassoc': the
 # order of the sums would then depend on vectorisation. Not 'nnan'/'ninf': NaN checks must work.
 STREAMING_FASTMATH = {"contract"}
 
 
-@njit(cache=True, fastmath=STREAMING_FASTMATH)
+# forceinline: inlined into _advance_catenary, which then calls nothing (see the docstring of .common)
+@njit(cache=True, fastmath=STREAMING_FASTMATH, forceinline=True)
 def _modes_pass(
     advance, u, q1, q2, alpha, gamma, a0, a1, a2, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof,
     mode_mass, y_b, base_b, r_q,
@@ -97,43 +98,65 @@ def _modes_pass(
 
 
 @njit(cache=True)
-def _scratch(model, work, n_p):
-    """Per pantograph: the contact point's reduced shape on its segment's boundary DOFs (n_p, 4)
-    and modes (n_p, n_modes max), its residual flexibility (n_p,); a (4,) scratch; and the views
-    of ``work``: the state's right-hand side on the boundary base_b, the solution ubar_b, the mode
-    rows r_q, scratch y_b (made once per call: a view costs a reference count)."""
-    element_mode_shape = model[12]
+def _arrays(model, work, state, contact, step_arrays, coefficients):
+    """The model's part once per call (see common.advance_steps): the state's right-hand side,
+    base_b and r_q, made if ``work`` does not hold it yet (``int_state[2]``: the steps keep it up
+    to date), and the arrays of each step part, in its argument order. Made here: per pantograph,
+    the contact point's reduced shape on its segment's boundary DOFs g_b (n_p, 4) and modes g_q
+    (n_p, n_modes max), its residual flexibility (n_p,), and a (4,) scratch rho; the views of
+    ``work``: the state's right-hand side on the boundary base_b, the solution ubar_b, the mode
+    rows r_q, scratch y_b."""
+    (
+        mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, element_segment,
+        element_boundary_dof, element_boundary_shape, element_mode_start, element_mode_count, element_mode_shape, element_residual,
+    ) = model  # fmt: skip
     rows, response_b = work
-    n_b = response_b.shape[1]
+    u, q1, q2, factor, columns, column_segment, int_state = state[0], state[1], state[2], state[4], state[6], state[7], state[8]
+    z0, gap0, coupling, force = step_arrays
+    wires, elements, n_shape, _, shape, static_height = contact
+    n_p, n_b = response_b.shape
     n_q = rows.shape[1] - n_b
-    views = (rows[0, :n_b], rows[2, :n_b], rows[3, :n_q], rows[4, :n_b])
-    return (np.zeros((n_p, 4)), np.zeros((n_p, element_mode_shape.shape[3])), np.zeros(n_p), np.zeros(4)) + views
+    base_b, ubar_b, r_q, y_b = rows[0, :n_b], rows[2, :n_b], rows[3, :n_q], rows[4, :n_b]
+    g_b = np.zeros((n_p, 4))
+    g_q = np.zeros((n_p, element_mode_shape.shape[3]))
+    residual = np.zeros(n_p)
+    rho = np.zeros(4)
+    _, a0, a1, a2, alpha, _, gamma, _ = coefficients
+    if int_state[2] == 0:  # the state's right-hand side, kept from step to step in ``work``
+        _modes_pass(
+            False, u, q1, q2, alpha, gamma, a0, a1, a2, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start,
+            segment_dof, mode_mass, y_b, base_b, r_q,
+        )  # fmt: skip
+        int_state[2] = 1
+    begin = (
+        element_boundary_shape, element_mode_count, element_mode_shape, element_residual, wires, elements, n_shape, shape, g_b, g_q,
+        residual,
+    )  # fmt: skip
+    columns_arrays = (factor, columns, column_segment, wires, elements, n_shape, element_segment, element_boundary_dof)
+    responses = (
+        coefficients, mode_inverse_d, mode_mass, element_boundary_dof, element_mode_start, element_mode_count, wires, elements,
+        n_shape, static_height, g_b, g_q, residual, rho, ubar_b, r_q, response_b, columns, z0, gap0, coupling,
+    )  # fmt: skip
+    modes = (mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass)
+    advance = (
+        (coefficients,) + modes
+        + (element_mode_start, element_mode_count, wires, elements, n_shape, g_q, base_b, ubar_b, r_q, y_b, u, q1, q2, force)
+    )  # fmt: skip
+    return r_q, begin, columns_arrays, responses, (response_b, ubar_b, force), advance
 
 
 @njit(cache=True)
-def _begin_step(t, coefficients, model, work, scratch, contact, u, q1, q2, int_state, wire_loads, wire_load_dt, zone_load):
-    """The wire loads at time ``t`` onto the right-hand side that the last step left in ``work``
-    (made first if there is none yet), and at the contact points: the reduced shape g and the
-    residual flexibility."""
-    wire_load_series, wire_load_rows, wire_load_cols, wire_load_values = wire_loads
-    (
-        boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, _,
-        _, element_boundary_shape, _, element_mode_count, element_mode_shape, element_residual,
-    ) = model  # fmt: skip
-    _, a0, a1, a2, alpha, _, gamma, _ = coefficients
-    n_b = work[1].shape[1]
-    g_b, g_q, residual, _, base_b, _, r_q, y_b = scratch
-    if int_state[2] == 0:  # the state's right-hand side, kept from step to step in ``work``
-        _modes_pass(
-            False, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d,
-            segment_start, segment_dof, mode_mass, y_b, base_b, r_q,
-        )  # fmt: skip
-        int_state[2] = 1
-    add_wire_loads(base_b, r_q, n_b, t, wire_load_dt, wire_load_series, wire_load_rows, wire_load_cols, wire_load_values, zone_load)
-    wires, elements, n_shape, _, shape, _ = contact
+def _begin_step(
+    element_boundary_shape, element_mode_count, element_mode_shape, element_residual, wires, elements, n_shape, shape, g_b, g_q,
+    residual,
+):  # fmt: skip
+    """At the contact points: the reduced shape g and the residual flexibility. (The right-hand side
+    is the one the last step left in ``work``, to which the skeleton adds the wire loads.)"""
     for p in range(wires.shape[0]):
-        g_b[p, :] = 0.0
-        g_q[p, :] = 0.0
+        for c in range(g_b.shape[1]):
+            g_b[p, c] = 0.0
+        for j in range(g_q.shape[1]):
+            g_q[p, j] = 0.0
         residual[p] = 0.0
         nv = n_shape[p]
         if nv == 0:
@@ -149,21 +172,10 @@ def _begin_step(t, coefficients, model, work, scratch, contact, u, q1, q2, int_s
 
 
 @njit(cache=True)
-def _contact_responses(coefficients, model, work, scratch, contact, factor, columns, column_segment, z0, gap0, coupling):
-    """The boundary response to a unit contact force of each pantograph, z_b = Sigma^-1 rho (into
-    ``work[1]``; Sigma^-1 at the segment's boundary DOFs cached per pantograph), and the gaps and
-    compliances at the contact points: they need the modes of their segments only."""
-    mode_inverse_d, mode_mass = model[3], model[6]
-    element_segment, element_boundary_dof, _, element_mode_start, element_mode_count = model[7:12]
-    gamma = coefficients[6]
-    wires, elements, n_shape, _, _, static_height = contact
-    g_b, g_q, residual, rho, _, ubar_b, r_q, _ = scratch
-    response_b = work[1]
-    n_b = response_b.shape[1]
-    n_p, head = z0.shape[0], z0.shape[1] - 1
-    for p in range(n_p):
-        zb = response_b[p]
-        zb[:] = 0.0
+def _update_columns(factor, columns, column_segment, wires, elements, n_shape, element_segment, element_boundary_dof):
+    """Sigma^-1 at the boundary DOFs of each pantograph's segment into ``columns`` where
+    ``column_segment`` is not that segment."""
+    for p in range(n_shape.shape[0]):
         if n_shape[p] == 0:
             continue
         w, e = wires[p], elements[p]
@@ -177,6 +189,25 @@ def _contact_responses(coefficients, model, work, scratch, contact, factor, colu
                     unit[c, b] = 1.0
             band_ldl_solve_many(factor, unit, unit)
             column_segment[p] = segment
+
+
+@njit(cache=True)
+def _contact_responses(
+    coefficients, mode_inverse_d, mode_mass, element_boundary_dof, element_mode_start, element_mode_count, wires, elements, n_shape,
+    static_height, g_b, g_q, residual, rho, ubar_b, r_q, response_b, columns, z0, gap0, coupling,
+):  # fmt: skip
+    """The boundary response to a unit contact force of each pantograph, z_b = Sigma^-1 rho (into
+    ``response_b``; ``columns`` holds Sigma^-1 at its segment's boundary DOFs), and the gaps and
+    compliances at the contact points: they need the modes of their segments only."""
+    gamma = coefficients[6]
+    n_b = response_b.shape[1]
+    n_p, head = z0.shape[0], z0.shape[1] - 1
+    for p in range(n_p):
+        for i in range(n_b):
+            response_b[p, i] = 0.0
+        if n_shape[p] == 0:
+            continue
+        w, e = wires[p], elements[p]
         start = element_mode_start[w, e] - n_b
         for c in range(4):
             rho[c] = g_b[p, c]
@@ -188,9 +219,8 @@ def _contact_responses(coefficients, model, work, scratch, contact, factor, colu
                     rho[c] -= t_j * mode_mass[c, start + j]
         for c in range(4):
             if element_boundary_dof[w, e, c] >= 0 and rho[c] != 0.0:
-                col = columns[p, c]
                 for i in range(n_b):
-                    zb[i] += rho[c] * col[i]
+                    response_b[p, i] += rho[c] * columns[p, c, i]
     for p in range(n_p):
         if n_shape[p] == 0:
             gap0[p] = z0[p, head] - static_height[p]
@@ -231,10 +261,8 @@ def _contact_responses(coefficients, model, work, scratch, contact, factor, colu
 
 
 @njit(cache=True)
-def _add_contact_responses(model, work, scratch, contact, columns, force):
-    """The contact forces' response on the boundary DOFs, sum_p F_p z_b,p, into the solution (work row 2)."""
-    response_b = work[1]
-    ubar_b = scratch[5]
+def _add_contact_responses(response_b, ubar_b, force):
+    """The contact forces' response on the boundary DOFs, sum_p F_p z_b,p, into the solution ``ubar_b`` (work row 2)."""
     for i in range(response_b.shape[1]):
         s = ubar_b[i]
         for p in range(force.shape[0]):
@@ -243,17 +271,14 @@ def _add_contact_responses(model, work, scratch, contact, columns, force):
 
 
 @njit(cache=True)
-def _advance_catenary(coefficients, model, work, scratch, contact, u, q1, q2, force):
+def _advance_catenary(
+    coefficients, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass,
+    element_mode_start, element_mode_count, wires, elements, n_shape, g_q, base_b, ubar_b, r_q, y_b, u, q1, q2, force,
+):  # fmt: skip
     """The modes, once: S_qq u_q = r_q + sum_p F_p g_q - S_qb u_b; then the new state and the next
     step's right-hand side (it depends on the state only), in one pass over the modes."""
-    (
-        boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, _,
-        _, _, element_mode_start, element_mode_count, _, _,
-    ) = model  # fmt: skip
     _, a0, a1, a2, alpha, _, gamma, _ = coefficients
-    wires, elements, n_shape = contact[0], contact[1], contact[2]
-    g_q, base_b, ubar_b, r_q, y_b = scratch[1], scratch[4], scratch[5], scratch[6], scratch[7]
-    n_b = work[1].shape[1]
+    n_b = ubar_b.shape[0]
     for p in range(force.shape[0]):
         if n_shape[p] > 0 and force[p] != 0.0:
             w, e = wires[p], elements[p]
@@ -287,6 +312,6 @@ def advance_modal(n_steps, actuator_force_n, state, params, work, out, diagnosti
     pantograph's segment, ``column_key`` (n_p,) that segment.
     """
     return advance_steps(
-        _scratch, _begin_step, _contact_responses, _add_contact_responses, _advance_catenary,
+        _arrays, _begin_step, _update_columns, _contact_responses, _add_contact_responses, _advance_catenary,
         n_steps, actuator_force_n, state, params, work, out, diagnostics,
     )  # fmt: skip
