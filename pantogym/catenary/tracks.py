@@ -318,61 +318,30 @@ def _boundary_fe_dofs(modal: ModalCatenary) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class CoupledModal:
+class CoupledModal(ModalCatenary):
     """The two tracks' Craig-Bampton reductions on shared supports, as the modal kernel takes them.
 
-    The attributes have the names and meaning of :class:`~pantogym.catenary.modal.ModalCatenary`'s
-    (boundary DOFs first, then the modes: track 0's, then track 1's), and the contact-wire element
-    arrays carry a leading wire axis (one per track).
+    A :class:`~pantogym.catenary.modal.ModalCatenary` (boundary DOFs first, then the modes: track
+    0's, then track 1's) whose ``fe`` is the :class:`CoupledCatenary` (the reduction maps onto its
+    DOFs: :meth:`to_full`, :meth:`project`), whose contact-wire element arrays carry a leading wire
+    axis (one per track), and:
+
+    Attributes:
+        tracks: the two tracks' own reductions.
+        boundary_dof: per track, the composite boundary index of each of its boundary DOFs.
+        mode_offset: per track, the index of its first mode among the composite modes.
+        structure_dof: (n_s,) each support structure's boundary DOF (-1: none).
     """
 
-    coupled: CoupledCatenary
-    tracks: tuple[ModalCatenary, ModalCatenary]
-    boundary_dof: tuple[np.ndarray, np.ndarray]  # per track: composite boundary index of each of its boundary DOFs
-    mode_offset: tuple[int, int]  # per track: index of its first mode among the composite modes
-    cutoff_hz: tuple[float, float]
-    boundary_mass_band: np.ndarray
-    boundary_stiffness_band: np.ndarray
-    mode_eigenvalue: np.ndarray
-    mode_coupling_dof: np.ndarray
-    mode_coupling_mass: np.ndarray
-    element_segment: np.ndarray
-    element_boundary_dof: np.ndarray
-    element_boundary_shape: np.ndarray
-    element_mode_start: np.ndarray
-    element_mode_count: np.ndarray
-    element_mode_shape: np.ndarray
-    element_residual: np.ndarray
-    dropper_contact_dof: np.ndarray
-    dropper_messenger_dof: np.ndarray
-    support_contact_dof: np.ndarray
-    structure_dof: np.ndarray  # (n_s,) each support structure's boundary DOF (-1: none)
-
-    n_boundary = property(lambda self: self.boundary_mass_band.shape[1])
-    n_modes = property(lambda self: self.mode_eigenvalue.shape[0])
-    n_dofs = property(lambda self: self.n_boundary + self.n_modes)
-    segment_layout = ModalCatenary.segment_layout
+    tracks: tuple[ModalCatenary, ...] = ()
+    boundary_dof: tuple[np.ndarray, ...] = ()
+    mode_offset: tuple[int, ...] = ()
+    structure_dof: np.ndarray | None = None
 
     def project_own(self, rows: np.ndarray, cols: np.ndarray, values: np.ndarray, n_cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Reduced generalized forces of FE loads on the own track given as triplets over the DOFs
-        of its model as given to :func:`couple_tracks` (as :meth:`ModalCatenary.project`), over
-        the composite reduced DOFs."""
-        own = self.tracks[0]
-        r, c, v = own.project(self.coupled.own_variant_dof[rows], cols, values, n_cols)
-        boundary = r < own.n_boundary
-        composite = np.where(boundary, 0, self.n_boundary + self.mode_offset[0] + r - own.n_boundary)
-        composite[boundary] = self.boundary_dof[0][r[boundary]]
-        return composite, c, v
-
-    def to_full(self, reduced: np.ndarray) -> np.ndarray:
-        """Composite FE DOF values (:class:`CoupledCatenary` numbering) of a reduced state vector."""
-        full = np.zeros(self.coupled.n_dofs)
-        for t, modal in enumerate(self.tracks):
-            own = np.concatenate([reduced[self.boundary_dof[t]], reduced[self.n_boundary + self.mode_offset[t] + np.arange(modal.n_modes)]])
-            full[self.coupled.track_dof[t]] = modal.to_full(own)
-        structures = self.structure_dof >= 0
-        full[self.coupled.structure_dof[structures]] = reduced[self.structure_dof[structures]]
-        return full
+        """:meth:`project` of FE loads on the own track given as triplets over the DOFs of its model
+        as given to :func:`couple_tracks`."""
+        return self.project(self.fe.own_dof[rows], cols, values, n_cols)
 
 
 def couple_modal(coupled: CoupledCatenary, cutoff_hz: float | tuple[float, float] | None = None) -> CoupledModal:
@@ -385,13 +354,13 @@ def couple_modal(coupled: CoupledCatenary, cutoff_hz: float | tuple[float, float
             "or the same mesh.modal_cutoff_hz to both catenary configs"
         )
     fe_station = [_fe_stations(m) for m in coupled.tracks]
-    boundary_fe = [_boundary_fe_dofs(m) for m in modals]
-    stations = [fe_station[t][boundary_fe[t]] for t in range(N_TRACKS)]
+    boundary_fe_dofs = [_boundary_fe_dofs(m) for m in modals]
+    stations = [fe_station[t][boundary_fe_dofs[t]] for t in range(N_TRACKS)]
     # the same structures and merges as the FE model's, in boundary indices
     reduced_of_fe = []
     for t, modal in enumerate(modals):
         r = np.full(coupled.tracks[t].n_dofs, -1, dtype=np.int64)
-        r[boundary_fe[t]] = np.arange(modal.n_boundary)
+        r[boundary_fe_dofs[t]] = np.arange(modal.n_boundary)
         reduced_of_fe.append(r)
     s_sup = np.searchsorted(coupled.station_x_m, coupled.tracks[0].support_x_m - 1e-9)
     structure_stations = np.where(coupled.structure_dof >= 0, s_sup, -1)
@@ -438,12 +407,29 @@ def couple_modal(coupled: CoupledCatenary, cutoff_hz: float | tuple[float, float
         if m.mode_coupling_dof.shape[1] < n_c:
             rows = slice(offsets[t], offsets[t] + m.n_modes)
             coupling_dof[rows, m.mode_coupling_dof.shape[1] :] = -1
+    # the map to the coupled FE DOFs: the boundary identity first (a merged DOF once), then each
+    # track's interior rows
+    boundary_fe = np.full(n_b, -1, dtype=np.int64)
+    for t in range(N_TRACKS):
+        boundary_fe[bd[t]] = coupled.track_dof[t][boundary_fe_dofs[t]]
+    structures = numbering.structure_dof >= 0
+    boundary_fe[numbering.structure_dof[structures]] = coupled.structure_dof[structures]
+    if np.any(boundary_fe < 0):
+        raise AssertionError("a composite boundary DOF has no FE DOF")
+    t_rows, t_cols, t_vals = [boundary_fe], [np.arange(n_b)], [np.ones(n_b)]
+    for t, m in enumerate(modals):
+        t_rows.append(coupled.track_dof[t][m.reduction_rows[m.n_boundary :]])
+        t_cols.append(composite(t, m.reduction_cols[m.n_boundary :]))
+        t_vals.append(m.reduction_vals[m.n_boundary :])
     return CoupledModal(
-        coupled=coupled,
+        fe=coupled,
         tracks=modals,
         boundary_dof=tuple(bd),
         mode_offset=offsets,
         cutoff_hz=modals[0].cutoff_hz,
+        reduction_rows=np.concatenate(t_rows),
+        reduction_cols=np.concatenate(t_cols),
+        reduction_vals=np.concatenate(t_vals),
         boundary_mass_band=mass_band,
         boundary_stiffness_band=stiffness_band,
         mode_eigenvalue=np.concatenate([m.mode_eigenvalue for m in modals]),
