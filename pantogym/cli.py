@@ -232,9 +232,12 @@ def _provenance_tags(path: Path) -> dict[str, int]:
 def _config_listing(kinds: list[str]) -> dict:
     """Every named config of ``kinds`` in the folders searched, in their order: the one a name loads
     first, and the paths of those it shadows; with its description, or the error that stops it loading."""
-    from .config import config_dirs, load_actuator, load_catenary, load_disturbances, load_pantograph, shipped_config_dir
+    from .config import config_dirs, load_actuator, load_catenary, load_disturbances, load_neighbour, load_pantograph, shipped_config_dir
 
-    loaders = {"catenary": load_catenary, "pantograph": load_pantograph, "actuator": load_actuator, "disturbances": load_disturbances}
+    loaders = {
+        "catenary": load_catenary, "pantograph": load_pantograph, "actuator": load_actuator, "disturbances": load_disturbances,
+        "neighbour": load_neighbour,
+    }  # fmt: skip
     shipped = shipped_config_dir().resolve()
     folders: list[dict] = []
     for folder in config_dirs():

@@ -32,10 +32,12 @@ from pantogym.config import (
     CatenaryConfig,
     ConfigError,
     DisturbanceConfig,
+    NeighbourConfig,
     PantographConfig,
     load_actuator,
     load_catenary,
     load_disturbances,
+    load_neighbour,
     load_pantograph,
     shipped_config_dir,
 )
@@ -66,8 +68,14 @@ SHORT = {"catenary": "en50318-2002", "pantograph": "en50318-2002", "speed_kmh": 
 # Config loader
 # ----------------------------------------------------------------------------------------------
 
-LOADERS = {"catenary": load_catenary, "pantograph": load_pantograph, "actuator": load_actuator, "disturbances": load_disturbances}
-SCHEMAS = {"catenary": CatenaryConfig, "pantograph": PantographConfig, "actuator": ActuatorConfig, "disturbances": DisturbanceConfig}
+LOADERS = {
+    "catenary": load_catenary, "pantograph": load_pantograph, "actuator": load_actuator, "disturbances": load_disturbances,
+    "neighbour": load_neighbour,
+}  # fmt: skip
+SCHEMAS = {
+    "catenary": CatenaryConfig, "pantograph": PantographConfig, "actuator": ActuatorConfig, "disturbances": DisturbanceConfig,
+    "neighbour": NeighbourConfig,
+}  # fmt: skip
 # the shipped files themselves (available_configs would add a user's $PANTOGYM_CONFIG_DIR)
 SHIPPED = [(kind, path.stem) for kind in CONFIG_KINDS for path in sorted((shipped_config_dir() / kind).glob("*.toml"))]
 
@@ -231,6 +239,14 @@ def _check_built(kind: str, config: Any) -> None:
             sim = Simulator(SHORT["catenary"], SHORT["pantograph"], SHORT["speed_kmh"], disturbances=config, rng=0)
         except ValueError as exc:  # documented refusals of a draw (e.g. more broken droppers than the line has)
             assert config.source in str(exc) or "the line without droppers" in str(exc), str(exc)
+            return
+        sim.step(None, 200)
+        assert np.all(np.isfinite(sim.contact_force_n))
+    elif kind == "neighbour":  # the cheap case's pass a little, beside the other track and its train
+        try:
+            sim = Simulator(SHORT["catenary"], SHORT["pantograph"], SHORT["speed_kmh"], neighbour=config)
+        except ValueError as exc:  # documented refusals (a ConfigError too): another line's stations, a supercritical train
+            assert config.source in str(exc), str(exc)
             return
         sim.step(None, 200)
         assert np.all(np.isfinite(sim.contact_force_n))

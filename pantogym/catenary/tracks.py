@@ -45,8 +45,11 @@ def track_models(own: CatenaryModel, neighbour: NeighbourConfig) -> tuple[tuple[
     free at the supports where its messenger support is rigid and the structures move (the DOF
     merges with the structure's; the rebuild's 1 N/m support spring is taken out again by
     :func:`couple_tracks`). Checks that the tracks share stations and damping."""
-    other = build_catenary_model(neighbour.catenary if neighbour.catenary is not None else own.config)
     where = neighbour.source
+    try:
+        other = build_catenary_model(neighbour.catenary if neighbour.catenary is not None else own.config)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: catenary: {exc}") from exc
     if len(other.station_x_m) != len(own.station_x_m) or not np.allclose(other.station_x_m, own.station_x_m, rtol=0.0, atol=1e-9):
         raise ConfigError(
             f"{where}: catenary: the neighbouring track ({other.config.source}) must have its supports and droppers where the own "
