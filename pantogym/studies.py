@@ -571,9 +571,9 @@ def neighbour_study(
     their change, and the largest change of the 20 Hz-filtered force over the evaluation section.
     """
     rows = []
+    length_m = load_catenary(catenary).section_length_m
     for supports, speed_kmh, direction, place in cases:
         base = load_neighbour(supports)
-        length_m = load_catenary(catenary).section_length_m
         v = speed_kmh / 3.6
         offset_s = (2.0 * place - length_m) / v if direction == "opposite" else -place / v
         runs = {}

@@ -244,10 +244,6 @@ class CoupledCatenary:
     def contact_is_beam(self) -> bool:
         return self.tracks[0].contact_is_beam
 
-    def track_state(self, track: int, composite: np.ndarray) -> np.ndarray:
-        """The FE DOF values (n_t,) of one track from a composite vector."""
-        return np.asarray(composite)[self.track_dof[track]]
-
 
 def _support_dofs(model: CatenaryModel) -> tuple[np.ndarray, np.ndarray]:
     """Per support of a track: its contact-wire and messenger w DOFs (-1 at the ends)."""
