@@ -25,6 +25,7 @@ nav:
   - Parameter sweeps: sweeps.md
   - Drop tests and waves: waves.md
   - Neighbouring tracks: tracks.md
+  - Penalty and constraint contact: contact.md
   - Beyond one machine (Ray): scaling.md
   - Performance: performance.md
   - Configs: configs.md

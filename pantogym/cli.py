@@ -58,6 +58,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         rng=args.seed,
         progress=False if args.json else None,
         neighbour=args.neighbour,
+        contact=args.contact,
+        numerical_damping=args.numerical_damping,
     )
     stats = result.statistics()
     if args.json:
@@ -121,6 +123,33 @@ def _cmd_neighbour(args: argparse.Namespace) -> int:
         table.append([r["supports"], f"{r['speed_kmh']:g}", where, f"{r['sigma']:.2f}", *changes, f"{r['max_force_change_n']:.2f}"])
     print("EN 50318 catenary on both tracks; the own pantograph's statistics with the other train, and their change from the same")
     print("coupled line without it (d: with minus without; max |dF|: the 20 Hz-filtered force's largest change in the evaluation section)")
+    print(_table(headers, table))
+    return 0
+
+
+def _cmd_contact(args: argparse.Namespace) -> int:
+    from .studies import contact_study
+
+    rows = contact_study(args.catenary, args.pantograph, args.speed, model=args.model)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    headers = ["contact", "k (N/m)", "Fm", "sigma", "max", "min", "uplift (mm)", "loss (%)", "raw max", "d sigma", "max |dF|"]
+    table = []
+    for r in rows:
+        penalty = r["contact"] == "penalty"
+        table.append(
+            [r["contact"], f"{r['contact_stiffness_n_per_m']:.0e}" if penalty else "inf"]
+            + [f"{r[k]:.2f}" for k in ("fm", "sigma", "max", "min", "uplift_support_mm", "loss_pct")]
+            + [f"{r['raw_max_n']:.0f}"]
+            + ([f"{r['sigma_change']:+.2f}", f"{r['max_force_difference_n']:.2f}"] if penalty else ["", ""])
+        )
+    first = rows[0]
+    print(
+        f"{first['catenary']} / {first['pantograph']} at {first['speed_kmh']:g} km/h, {first['model']} model, Newmark damping "
+        f"{first['numerical_damping']:g} and a {first['dt_s'] * 1e3:g} ms step in every run; forces in N, 20 Hz-filtered but the raw "
+        "maximum (d sigma, max |dF|: from the constraint's)"
+    )
     print(_table(headers, table))
     return 0
 
@@ -633,7 +662,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disturbances", default=None, help="a disturbance config name or TOML path (e.g. nominal); default: the ideal line")
     p.add_argument("--seed", type=int, default=0, help="seed the disturbances are drawn from (default 0)")
     p.add_argument("--neighbour", default=None, help="a neighbouring track and its train: config name (portal, headspan) or TOML path")
+    p.add_argument(
+        "--contact", choices=["penalty", "constraint"], default="penalty",
+        help="penalty (the pantograph config's contact spring, default) or constraint (the head follows the wire while pressed)",
+    )  # fmt: skip
+    p.add_argument(
+        "--numerical-damping", type=float, default=None,
+        help="Newmark damping alpha_N in [0, 0.5] (default: 0 with the penalty contact, 0.1 with the constraint contact)",
+    )  # fmt: skip
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("contact", help="the penalty contact at growing stiffness against the constraint contact, its limit")
+    p.add_argument("--catenary", default="benchmark-2015", help="catenary config name or TOML path (a contact wire with bending stiffness)")
+    p.add_argument("--pantograph", default="benchmark-2015", help="pantograph config name or TOML path")
+    p.add_argument("--speed", type=float, default=320.0, help="speed in km/h (default 320)")
+    _add_model_argument(p)
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_contact)
 
     p = sub.add_parser("neighbour", help="what a train on the neighbouring track does to the own contact force, through shared supports")
     _add_model_argument(p)

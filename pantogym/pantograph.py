@@ -8,6 +8,7 @@ So the mean contact force is the uplift force less the mean force of the spring 
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 
@@ -28,7 +29,8 @@ class PantographModel:
         actuator_mass: index of the mass the actuator force acts on.
         frame_mass: index of the frame mass the config names for the actuator (what the envs observe
             as the frame, wherever the actuator acts).
-        contact_stiffness_n_per_m: penalty contact spring.
+        contact_stiffness_n_per_m: penalty contact spring in N/m; inf: the constraint contact (the
+            head follows the wire while pressed against it).
     """
 
     config: PantographConfig
@@ -49,6 +51,16 @@ class PantographModel:
         (N); ``extra_force_n`` (n_m,) adds forces on the masses (a disturbance's value at the start)."""
         n_m = self.n_masses
         k_c = self.contact_stiffness_n_per_m
+        if k_c == math.inf:  # the head at the wire; F is what holds it there: (f - K z)_head
+            rhs = self.static_force_n.copy() if extra_force_n is None else self.static_force_n + extra_force_n
+            z = np.full(n_m, wire_height_m)
+            if n_m > 1:
+                lower = slice(0, n_m - 1)
+                z[lower] = np.linalg.solve(self.stiffness[lower, lower], rhs[lower] - self.stiffness[lower, n_m - 1] * wire_height_m)
+            force = float(rhs[n_m - 1] - self.stiffness[n_m - 1] @ z)
+            if force <= 0.0:
+                raise ValueError("the pantograph does not reach the wire in its static state (uplift force too small)")
+            return z, force
         # K z + k_c (z_head - y) e_head = f: solve for z, then F = k_c (z_head - y).
         system = self.stiffness.copy()
         system[-1, -1] += k_c
@@ -64,10 +76,11 @@ class PantographModel:
 
 
 def build_pantograph_model(
-    pantograph: str | os.PathLike[str] | PantographConfig, speed_kmh: float, *, actuator_on: str = "frame"
+    pantograph: str | os.PathLike[str] | PantographConfig, speed_kmh: float, *, actuator_on: str = "frame", contact: str = "penalty"
 ) -> PantographModel:
     """Matrices of the pantograph chain and its uplift force at ``speed_kmh``; the actuator acts on
-    the mass the config names (``actuator_on="frame"``) or on the head (``"head"``)."""
+    the mass the config names (``actuator_on="frame"``) or on the head (``"head"``); ``contact``:
+    ``"penalty"`` (the config's contact spring) or ``"constraint"`` (an infinitely stiff one)."""
     config = load_pantograph(pantograph)
     n_m = len(config.masses)
     mass = np.diag([m.mass_kg for m in config.masses])
@@ -90,5 +103,5 @@ def build_pantograph_model(
         static_force_n=static_force,
         actuator_mass=n_m - 1 if actuator_on == "head" else config.mass_index(config.actuator_applied_to),
         frame_mass=config.mass_index(config.actuator_applied_to),
-        contact_stiffness_n_per_m=config.contact_stiffness_n_per_m,
+        contact_stiffness_n_per_m=math.inf if contact == "constraint" else config.contact_stiffness_n_per_m,
     )

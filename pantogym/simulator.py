@@ -51,15 +51,23 @@ from .kernels.common import (
     DIAG_UNCONVERGED_STEPS,
     STATUS_NOT_FINITE,
     STATUS_OK,
+    newmark_coefficients,
 )
 from .kernels.exact import advance_exact
 from .kernels.modal import advance_modal
 from .metrics import contact_statistics
 from .pantograph import PantographModel, build_pantograph_model
 
-__all__ = ["Simulator", "SimulationResult", "simulate", "DEFAULT_DT_S", "SimulationError"]
+__all__ = ["Simulator", "SimulationResult", "simulate", "DEFAULT_DT_S", "default_dt_s", "SimulationError"]
 
 MODELS = ("modal", "exact")
+CONTACTS = ("penalty", "constraint")
+# The constraint contact's default Newmark damping [A]: gamma = 0.6, a spectral radius at infinite
+# frequency of (1 - alpha_N) / (1 + alpha_N) = 0.82 (tests/test_contact.py checks the formula); a
+# constraint's step-to-step force error then shrinks by that factor a step instead of growing
+# (docs/contact.md). The family: Hughes, The Finite Element Method, 1987, ch. 9.
+CONSTRAINT_NUMERICAL_DAMPING = 0.1
+MAX_NUMERICAL_DAMPING = 0.5
 # Each pantograph keeps work arrays the size of the catenary model (the exact one: 4 x its DOFs), and
 # no train raises more than a handful.
 MAX_PANTOGRAPHS = 100
@@ -69,6 +77,18 @@ MAX_PANTOGRAPHS = 100
 # Modal: the same criterion, and agreement with the exact model within 2 % (`pantogym agreement`);
 # both are tests (tests/test_validation.py, tests/test_modal.py).
 DEFAULT_DT_S = {"exact": 5.0e-4, "modal": 1.0e-3}
+# With the constraint contact, both models [A: the same criterion, measured on benchmark-2015 at 320
+# km/h, docs/contact.md]: its Newmark damping makes the step first order, and at the modal model's
+# 1 ms the minimum lies 2.7 N (3.7 %) from the exact model's; at 0.5 ms the two agree within 0.2 N,
+# and halving the exact model's step changes sigma by 0.4 %.
+CONSTRAINT_DT_S = 5.0e-4
+
+
+def default_dt_s(model: str, contact: str = "penalty") -> float:
+    """The validated physics step in s of a catenary model with a contact formulation."""
+    return CONSTRAINT_DT_S if contact == "constraint" else DEFAULT_DT_S[model]
+
+
 # Per (design line, model, cutoff, step): the load zones' kernel triplets and the kernel's matrices per
 # broken-dropper set, read-only and shared between simulators (a few lines in a process).
 _PLANT_CACHE: dict[tuple, dict] = {}
@@ -155,7 +175,8 @@ class Simulator:
         n_pantographs: number of pantographs on the wire.
         spacing_m: distance between consecutive pantographs in m.
         start_m: starting position of the leading pantograph in m (0: the section's first support).
-        dt_s: physics time step in s (default: the validated one of the model, ``DEFAULT_DT_S``).
+        dt_s: physics time step in s (default: the validated one of the model and the contact,
+            :func:`default_dt_s`).
         model: ``"modal"`` (component-mode synthesis, fast, the default) or ``"exact"`` (the full
             FE model, the reference).
         cutoff_hz: highest fixed-interface mode the modal model keeps per wire segment, in Hz: one
@@ -176,6 +197,16 @@ class Simulator:
         neighbour: a neighbouring track on the same supports with a passive train of its own
             (:class:`~pantogym.config.NeighbourConfig`: name, path or loaded; None: one track). The
             disturbances act on the own track and train only [A: the other track is the design line].
+        contact: ``"penalty"`` (a contact spring of the pantograph config's
+            ``contact_stiffness_n_per_m``, the EN 50318 reference model's contact) or
+            ``"constraint"`` (a unilateral constraint: a pressed head follows the wire exactly,
+            the spring's infinite-stiffness limit, and still lifts off; see docs/contact.md).
+        numerical_damping: alpha_N of the dissipative Newmark family (gamma = 1/2 + alpha_N, beta =
+            (1 + alpha_N)^2 / 4), in [0, MAX_NUMERICAL_DAMPING]; 0 is average acceleration (no
+            numerical damping, second order: the validated default). Default: 0 with the penalty
+            contact, ``CONSTRAINT_NUMERICAL_DAMPING`` with the constraint contact, which needs it
+            (average acceleration lets a constraint's force oscillate from step to step, without
+            bound; docs/contact.md).
     """
 
     def __init__(
@@ -197,18 +228,28 @@ class Simulator:
         disturbances: str | os.PathLike[str] | DisturbanceConfig | DrawnDisturbances | None = None,
         rng: np.random.Generator | int | None = None,
         neighbour: str | os.PathLike[str] | NeighbourConfig | None = None,
+        contact: str = "penalty",
+        numerical_damping: float | None = None,
     ) -> None:
         self._init_args = dict(
             catenary=catenary, pantograph=pantograph, speed_kmh=speed_kmh, n_pantographs=n_pantographs, spacing_m=spacing_m,
             start_m=start_m, dt_s=dt_s, model=model, cutoff_hz=cutoff_hz, record=record, allow_supercritical=allow_supercritical,
             height_irregularity=height_irregularity, actuator_on=actuator_on, disturbances=disturbances, rng=None, neighbour=neighbour,
+            contact=contact, numerical_damping=numerical_damping,
         )  # fmt: skip
         if actuator_on not in ACTUATOR_TARGETS:
             raise ValueError(f"actuator_on must be one of {ACTUATOR_TARGETS}, got {actuator_on!r}")
         if model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+        if contact not in CONTACTS:
+            raise ValueError(f"contact must be one of {CONTACTS}, got {contact!r}")
+        if numerical_damping is None:
+            numerical_damping = CONSTRAINT_NUMERICAL_DAMPING if contact == "constraint" else 0.0
+        numerical_damping = non_negative_number("numerical_damping", numerical_damping)
+        if numerical_damping > MAX_NUMERICAL_DAMPING:
+            raise ValueError(f"numerical_damping must lie in [0, {MAX_NUMERICAL_DAMPING}], got {numerical_damping!r}")
         if dt_s is None:
-            dt_s = DEFAULT_DT_S[model]
+            dt_s = default_dt_s(model, contact)
         speed_kmh = positive_number("speed_kmh", speed_kmh)
         dt_s = positive_number("dt_s", dt_s)
         if isinstance(n_pantographs, bool) or not isinstance(n_pantographs, (int, np.integer)) or not 1 <= n_pantographs <= MAX_PANTOGRAPHS:
@@ -236,7 +277,10 @@ class Simulator:
             uplift_n = math.inf
         if not math.isfinite(uplift_n):
             raise ValueError(f"speed_kmh = {speed_kmh} gives a non-finite uplift force with {pantograph.source}")
-        self.pantograph: PantographModel = build_pantograph_model(pantograph, speed_kmh, actuator_on=actuator_on)
+        self.pantograph: PantographModel = build_pantograph_model(pantograph, speed_kmh, actuator_on=actuator_on, contact=contact)
+        self.contact = contact
+        self.numerical_damping = float(numerical_damping)
+        self.newmark_gamma = 0.5 + self.numerical_damping
         config = self.catenary.config
         wave_kmh = config.wave_speed_m_per_s * 3.6
         if speed_kmh >= wave_kmh and not allow_supercritical:
@@ -268,8 +312,16 @@ class Simulator:
         # what depends on the design line, the model and the step only, shared by every simulator of them
         # (environments that build a simulator per reset, such as the randomised one, reuse it)
         cutoff = self.modal.cutoff_hz if self.modal is not None else None
-        self._plant_key = (config_hash(self.design_catenary.config), model, cutoff, self.dt_s)
+        self._plant_key = (config_hash(self.design_catenary.config), model, cutoff, self.dt_s, self.newmark_gamma)
         self._set_up_neighbour(neighbour, allow_supercritical)
+        if contact == "constraint" and not self.catenary.contact_is_beam:
+            # measured (docs/contact.md): en50318-2002 at 300 km/h, exact model, loses contact 78 % of
+            # the time with 0.25 m elements and 62 % with 0.125 m; the penalty spring, 0 %
+            raise ValueError(
+                f"contact='constraint' needs a contact wire with bending stiffness, and {config.source} models it as a string "
+                "(bending_stiffness_n_m2 = 0): a string's path between FE nodes kinks at every node, and a head that follows it "
+                "exactly bounces off each kink; use the penalty contact there"
+            )
         self.disturbance_config: DisturbanceConfig | None = None
         self.disturbances: DrawnDisturbances | None = None
         if isinstance(disturbances, DrawnDisturbances):
@@ -322,6 +374,12 @@ class Simulator:
         self.pantograph_start_x_m = np.concatenate([self.start_x_m, start])
         self.pantograph_velocity_m_per_s = np.concatenate([np.full(self.n_pantographs, self.speed_m_per_s), velocity])
         self.pantograph_track = np.concatenate([np.zeros(self.n_pantographs, dtype=np.int64), np.ones(len(start), dtype=np.int64)])
+
+    @property
+    def _newmark_a0_a1(self) -> tuple[float, float]:
+        """Newmark's a0 = 1/(beta dt^2) and a1 = gamma/(beta dt), the kernels' own values."""
+        a0, a1 = newmark_coefficients(self.dt_s, self.newmark_gamma)[:2]
+        return a0, a1
 
     @property
     def n_simulated_pantographs(self) -> int:
@@ -387,7 +445,7 @@ class Simulator:
             rows = self._coupled.own_dof[rows]
         if mod is not None:
             damping = self.design_catenary.config.damping
-            a0, a1 = 4.0 / self.dt_s**2, 2.0 / self.dt_s
+            a0, a1 = self._newmark_a0_a1
             gamma = a0 + a1 * damping.alpha_per_s
             mode_d = (1.0 + a1 * damping.beta_s) * mod.mode_eigenvalue + gamma
             n_b = mod.n_boundary
@@ -471,7 +529,7 @@ class Simulator:
         dt = self.dt_s
         alpha = cat.config.damping.alpha_per_s
         beta = cat.config.damping.beta_s
-        a0, a1 = 4.0 / dt**2, 2.0 / dt
+        a0, a1 = self._newmark_a0_a1
         n_p, n_m = self.n_simulated_pantographs, pan.n_masses
         coupled = self._coupled
         other = coupled.tracks[1] if coupled is not None else None
@@ -511,7 +569,7 @@ class Simulator:
         matrices = self._matrices(tuple(broken.tolist()))
         *wire_loads, wire_load_dt = self._wire_load_arrays()
         loads = (pantograph_load, *wire_loads)
-        scalars = np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, wire_load_dt])
+        scalars = np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, wire_load_dt, self.newmark_gamma])
         if self.modal is None:
             fe = self._plant_fe
             n = n_b = fe.n_dofs
@@ -565,10 +623,9 @@ class Simulator:
         cache = _PLANT_CACHE.setdefault(self._plant_key, {}).setdefault("matrices", {})
         if broken in cache:
             return cache[broken]
-        dt = self.dt_s
         damping = self.design_catenary.config.damping
         alpha, beta = damping.alpha_per_s, damping.beta_s
-        a0, a1 = 4.0 / dt**2, 2.0 / dt
+        a0, a1 = self._newmark_a0_a1
         design = self._plant_fe  # the own track's droppers come first in it
         index = np.array(broken, dtype=np.int64)
         k_removed = design.dropper_stiffness_n_per_m[index]
@@ -705,7 +762,7 @@ class Simulator:
         the coupled system's (:class:`~pantogym.catenary.tracks.CoupledCatenary`, ``track_dof``).
         The modal model's reduced state is expanded to the FE DOFs.
         """
-        velocity = self._q2 - (2.0 / self.dt_s) * self._u  # q2 = a1 u + v
+        velocity = self._q2 - self._newmark_a0_a1[1] * self._u  # q2 = a1 u + v
         if self.modal is None:
             return self._u.copy(), velocity
         return self._plant_modal.to_full(self._u), self._plant_modal.to_full(velocity)
@@ -828,6 +885,8 @@ def simulate(
     rng: np.random.Generator | int | None = None,
     progress: bool | None = None,
     neighbour: str | os.PathLike[str] | NeighbourConfig | None = None,
+    contact: str = "penalty",
+    numerical_damping: float | None = None,
 ) -> SimulationResult:
     """Run the simulator over the whole section and return the records.
 
@@ -850,5 +909,7 @@ def simulate(
         disturbances=disturbances,
         rng=rng,
         neighbour=neighbour,
+        contact=contact,
+        numerical_damping=numerical_damping,
     )
     return sim.run(actuator_force_n, progress=progress)

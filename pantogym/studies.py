@@ -1,8 +1,9 @@
 """Reproducible numerical studies: convergence, modal-exact agreement, speed, what the realistic
-world does to the passive pantograph, and what a train on a neighbouring track does to it.
+world does to the passive pantograph, what a train on a neighbouring track does to it, and the
+penalty contact's convergence to the constraint contact.
 
-``pantogym convergence``, ``pantogym agreement``, ``pantogym bench``, ``pantogym realism`` and
-``pantogym neighbour`` print what these return.
+``pantogym convergence``, ``pantogym agreement``, ``pantogym bench``, ``pantogym realism``,
+``pantogym neighbour`` and ``pantogym contact`` print what these return.
 """
 
 from __future__ import annotations
@@ -12,9 +13,9 @@ import statistics as pystats
 import time
 from dataclasses import dataclass
 
-from .config import load_catenary, load_neighbour
+from .config import load_catenary, load_neighbour, load_pantograph
 from .metrics import STATISTIC_KEYS, lowpass, section_mask
-from .simulator import DEFAULT_DT_S, Simulator, simulate
+from .simulator import CONSTRAINT_NUMERICAL_DAMPING, DEFAULT_DT_S, Simulator, default_dt_s, simulate
 
 __all__ = [
     "CONVERGENCE_CASES",
@@ -32,6 +33,8 @@ __all__ = [
     "realism_markdown",
     "NEIGHBOUR_CASES",
     "neighbour_study",
+    "CONTACT_STIFFNESSES_N_PER_M",
+    "contact_study",
 ]
 
 # (catenary, pantograph, speed in km/h): the validation cases and the modern benchmark.
@@ -589,5 +592,60 @@ def neighbour_study(
         for key in ("sigma", "max", "min", "uplift_support_mm"):
             row[f"{key}_change"] = passing[key] - alone[key]
         row["max_force_change_n"] = float(abs(difference).max())
+        rows.append(row)
+    return rows
+
+
+# the EN 50318 reference model's contact spring [S 004], then one to four decades stiffer
+CONTACT_STIFFNESSES_N_PER_M = (5.0e4, 2.0e5, 1.0e6, 1.0e7, 1.0e8)
+
+
+def contact_study(
+    catenary: str = "benchmark-2015",
+    pantograph: str = "benchmark-2015",
+    speed_kmh: float = 320.0,
+    *,
+    stiffnesses: tuple[float, ...] = CONTACT_STIFFNESSES_N_PER_M,
+    model: str = "exact",
+    numerical_damping: float = CONSTRAINT_NUMERICAL_DAMPING,
+) -> list[dict]:
+    """The penalty contact at growing contact stiffness against the constraint contact (its limit).
+
+    Every run uses the same Newmark damping ``numerical_damping`` and time step (the constraint
+    contact's defaults), so the constraint row is exactly the limit the penalty rows approach. Returns one
+    row per stiffness and then the constraint's (``contact_stiffness_n_per_m`` inf): the EN 50318
+    statistics, the largest raw force (N), and for the penalty rows each statistic's change from
+    the constraint's and ``max_force_difference_n``, the largest difference of the 20 Hz-filtered
+    forces over the evaluation section.
+    """
+    config = load_pantograph(pantograph)
+    common = dict(model=model, dt_s=default_dt_s(model, "constraint"), numerical_damping=numerical_damping, progress=False)
+    runs = []
+    for k in stiffnesses:
+        spring = dataclasses.replace(config, contact_stiffness_n_per_m=float(k))
+        runs.append((float(k), simulate(catenary, spring, speed_kmh, **common)))
+    constraint = simulate(catenary, config, speed_kmh, contact="constraint", **common)
+    inside = section_mask(constraint.position_m[0], constraint.evaluation_range_m)
+    limit_force = lowpass(constraint.contact_force_n[0], constraint.dt_s)[inside]
+    limit = constraint.pantograph_statistics(0)
+    rows = []
+    for k, result in runs + [(float("inf"), constraint)]:
+        stats = result.pantograph_statistics(0)
+        row = {
+            "catenary": catenary,
+            "pantograph": pantograph,
+            "speed_kmh": speed_kmh,
+            "model": model,
+            "numerical_damping": numerical_damping,
+            "dt_s": result.dt_s,
+            "contact": "constraint" if k == float("inf") else "penalty",
+            "contact_stiffness_n_per_m": k,
+            **stats,
+            "raw_max_n": float(result.contact_force_n[0].max()),
+        }
+        if result is not constraint:
+            for key in STATISTIC_KEYS:
+                row[f"{key}_change"] = stats[key] - limit[key]
+            row["max_force_difference_n"] = float(abs(lowpass(result.contact_force_n[0], result.dt_s)[inside] - limit_force).max())
         rows.append(row)
     return rows

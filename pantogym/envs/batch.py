@@ -16,7 +16,7 @@ import scipy.signal
 
 from ..config import ActuatorConfig
 from ..kernels import control
-from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK
+from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK, newmark_coefficients
 from ..metrics import MEASUREMENT_BAND_HZ, MIN_STATISTICS_SAMPLES, section_mask
 from ..simulator import SimulationError, Simulator
 
@@ -153,6 +153,7 @@ class ControlBatch:
         floats[control.P_SPEED_M_PER_S] = sim.speed_m_per_s
         floats[control.P_DT_S] = sim.dt_s
         floats[control.P_FAILURE_HEIGHT_M] = failure_height_m
+        floats[control.P_NEWMARK_A1_PER_S] = newmark_coefficients(sim.dt_s, sim.newmark_gamma)[1]
         ints = np.zeros(control.N_INT_PARAMS, dtype=np.int64)
         ints[control.P_FRAME_MASS] = sim.pantograph.frame_mass
         ints[control.P_FILTERED_REWARD] = int(filtered_reward)

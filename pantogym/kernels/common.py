@@ -1,8 +1,12 @@
 """The step shared by the exact and modal time-stepping kernels (numba, pure functions on arrays).
 
-Both kernels advance M a + C v + K u = f with implicit Newmark (average acceleration: beta = 1/4,
-gamma = 1/2): with a0 = 4/dt^2, a1 = 2/dt, a2 = 4/dt, the step solves
-S u+ = M q1 + C q2 + f with S = K + a1 C + a0 M, q1 = a0 u + a2 v + a and q2 = a1 u + v.
+Both kernels advance M a + C v + K u = f with implicit Newmark: by default average acceleration
+(beta = 1/4, gamma = 1/2, second order, no numerical damping), or its dissipative member
+gamma = 1/2 + alpha_N, beta = (1 + alpha_N)^2 / 4 (alpha_N > 0: first order, the highest
+frequencies damped; see :func:`newmark_coefficients`). With a0 = 1/(beta dt^2),
+a1 = gamma/(beta dt), a2 = 1/(beta dt), the step solves S u+ = M q1 + C q2 + f with
+S = K + a1 C + a0 M, q1 = a0 u + a2 v + a3 a and q2 = a1 u + a4 v + a5 a (average acceleration:
+a0 = 4/dt^2, a1 = 2/dt, a2 = 4/dt, a3 = a4 = 1, a5 = 0).
 
 :func:`advance_steps` is the one step skeleton: predict the pantographs, find the contact points,
 iterate on the slack-dropper set (factor, solve, contact forces, check the droppers), move the
@@ -49,6 +53,28 @@ DIAG_MAX_SLACK_ITERATIONS = 3
 MAX_SLACK_ITERATIONS = 200
 MURTY_AFTER_ITERATIONS = 8
 CONTACT_TOLERANCE_N = 1e-9
+
+
+@njit(cache=True)
+def newmark_coefficients(dt, newmark_gamma):
+    """Newmark's coefficients for the step ``dt`` (s) and gamma = ``newmark_gamma`` (>= 1/2), with
+    beta = (gamma + 1/2)^2 / 4 (the dissipative family; gamma = 1/2: average acceleration): (a0,
+    a1, a2, a3, a4, a5, c1, c2), the last two the new state's weights in q1+ = c1 u+ - a2 q2 - a3 q1
+    and q2+ = c2 u+ - a4 q2 - a5 q1 (:func:`newmark_advance`).
+
+    Written so that gamma = 1/2 gives exactly the average-acceleration values (every factor of 1/4
+    or 1/16 scales by a power of two): a0 = 4/dt^2, c1 = 4 a0, c2 = 2 a1.
+    """
+    beta = 0.25 * (newmark_gamma + 0.5) ** 2
+    a0 = 1.0 / (beta * (dt * dt))
+    a1 = newmark_gamma / (beta * dt)
+    a2 = 1.0 / (beta * dt)
+    a3 = 0.5 / beta - 1.0
+    a4 = newmark_gamma / beta - 1.0
+    a5 = dt * (0.5 * newmark_gamma / beta - 1.0)
+    c1 = (0.5 + newmark_gamma) / (beta * beta * (dt * dt))
+    c2 = (newmark_gamma * newmark_gamma + 0.5 * newmark_gamma - beta) / (beta * beta * dt)
+    return a0, a1, a2, a3, a4, a5, c1, c2
 
 
 @njit(cache=True)
@@ -207,7 +233,7 @@ def check_droppers(u_new, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiff
 @njit(cache=True)
 def predict_pantographs(
     z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n, pantograph_load, k_step,
-    a0, a1, a2, z0,
+    a0, a1, a2, a3, a4, a5, z0,
 ):  # fmt: skip
     """Pantograph positions at the new time without contact force (``z0``, per pantograph).
 
@@ -223,7 +249,9 @@ def predict_pantographs(
             if loaded:
                 s += pantograph_load[k_step, p, j]
             for q in range(n_m):
-                s += p_mass[j, q] * (a0 * z[p, q] + a2 * zv[p, q] + za[p, q]) + p_damping[j, q] * (a1 * z[p, q] + zv[p, q])
+                s += p_mass[j, q] * (a0 * z[p, q] + a2 * zv[p, q] + a3 * za[p, q]) + p_damping[j, q] * (
+                    a1 * z[p, q] + a4 * zv[p, q] + a5 * za[p, q]
+                )
             rp[j] = s
         rp[actuator_mass] += actuator_force_n[p]
         for j in range(n_m):
@@ -239,8 +267,11 @@ def solve_contact(gap0, coupling, head_compliance, k_c, force):
 
     ``coupling`` holds the wire's compliance between contact points (m/N). A linear
     complementarity problem with a symmetric positive definite matrix, solved by projected
-    Gauss-Seidel to 1e-9 N (one sweep is exact for one pantograph).
+    Gauss-Seidel to 1e-9 N (one sweep is exact for one pantograph). ``k_c = inf`` is the
+    constraint contact, the problem's limit: F_p >= 0, the gap left after the step <= 0 (the head
+    does not pass the wire), and one of them zero (pressed heads follow the wire exactly).
     """
+    constraint = k_c == np.inf
     n_p = gap0.shape[0]
     for p in range(n_p):
         force[p] = 0.0
@@ -251,7 +282,10 @@ def solve_contact(gap0, coupling, head_compliance, k_c, force):
             for q in range(n_p):
                 if q != p:
                     g -= coupling[p, q] * force[q]
-            f = k_c * g / (1.0 + k_c * (head_compliance[p] + coupling[p, p]))
+            if constraint:
+                f = g / (head_compliance[p] + coupling[p, p])
+            else:
+                f = k_c * g / (1.0 + k_c * (head_compliance[p] + coupling[p, p]))
             if f < 0.0:
                 f = 0.0
             change = max(change, abs(f - force[p]))
@@ -262,24 +296,26 @@ def solve_contact(gap0, coupling, head_compliance, k_c, force):
 
 # forceinline: inlined into the models' advance_catenary, which then calls nothing (see the module docstring)
 @njit(cache=True, forceinline=True)
-def newmark_advance(u, q1, q2, u_new, a0, a1, a2, start, stop):
+def newmark_advance(u, q1, q2, u_new, c1, c2, a2, a3, a4, a5, start, stop):
     """Move the catenary state to the new time, for DOFs ``start`` to ``stop``.
 
-    The state is (u, q1, q2) with q1 = a0 u + a2 v + a and q2 = a1 u + v, the parts of the next
-    step's right-hand side M q1 + C q2; with average acceleration a+ = a0 u+ - q1 and
-    v+ = a1 u+ - q2, so q1+ = 4 a0 u+ - a2 q2 - q1 and q2+ = 2 a1 u+ - q2 (v and a are never stored).
+    The state is (u, q1, q2) with q1 = a0 u + a2 v + a3 a and q2 = a1 u + a4 v + a5 a, the parts
+    of the next step's right-hand side M q1 + C q2; a+ = a0 u+ - q1 and v+ = a1 u+ - q2, so
+    q1+ = c1 u+ - a2 q2 - a3 q1 and q2+ = c2 u+ - a4 q2 - a5 q1 (:func:`newmark_coefficients`; v
+    and a are never stored). Average acceleration: q1+ = 4 a0 u+ - a2 q2 - q1, q2+ = 2 a1 u+ - q2
+    (a3 = a4 = 1 and a5 = 0 multiply exactly).
     """
     for i in range(start, stop):
         x = u_new[i]
         q1_old = q1[i]
         q2_old = q2[i]
-        q1[i] = 4.0 * a0 * x - a2 * q2_old - q1_old
-        q2[i] = 2.0 * a1 * x - q2_old
+        q1[i] = c1 * x - a2 * q2_old - a3 * q1_old
+        q2[i] = c2 * x - a4 * q2_old - a5 * q1_old
         u[i] = x
 
 
 @njit(cache=True)
-def update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt):
+def update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, a3, newmark_gamma, dt):
     """Newmark update of the pantographs once the contact forces are known; False if not finite."""
     n_p, n_m = z.shape
     head = n_m - 1
@@ -287,8 +323,8 @@ def update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt):
     for p in range(n_p):
         for j in range(n_m):
             z_new = z0[p, j] - p_effective_inverse[j, head] * force[p]
-            a_new = a0 * (z_new - z[p, j]) - a2 * zv[p, j] - za[p, j]
-            zv[p, j] += 0.5 * dt * (za[p, j] + a_new)
+            a_new = a0 * (z_new - z[p, j]) - a2 * zv[p, j] - a3 * za[p, j]
+            zv[p, j] += dt * ((1.0 - newmark_gamma) * za[p, j] + newmark_gamma * a_new)
             za[p, j] = a_new
             z[p, j] = z_new
         if not (np.isfinite(force[p]) and np.isfinite(z[p, head])):
@@ -354,8 +390,9 @@ def advance_steps(
       pantograph_wire[p] (a negative velocity runs towards decreasing x);
     * ``loads`` = (pantograph_load (n_t, n_p, n_m) or no rows, the wire loads' series, rows, cols,
       values) (see :func:`predict_pantographs`, :func:`add_wire_loads`);
-    * ``scalars`` = (dt_s, Rayleigh alpha_per_s, Rayleigh beta_s, contact_stiffness_n_per_m, wire
-      load sampling step in s);
+    * ``scalars`` = (dt_s, Rayleigh alpha_per_s, Rayleigh beta_s, contact_stiffness_n_per_m (inf:
+      the constraint contact, :func:`solve_contact`), wire load sampling step in s, Newmark's
+      gamma (:func:`newmark_coefficients`));
     * ``model``: the catenary model's own arrays (see its kernel).
 
     ``work``: ``work[0]`` (>= 3, n) holds in rows 0-2 the right-hand side on the solved DOFs, the
@@ -375,8 +412,8 @@ def advance_steps(
       at each step, :func:`contact_shape`), ``step_arrays`` = (z0, the pantographs' predicted
       positions (:func:`predict_pantographs`), gap0 (n_p,), coupling (n_p, n_p), force (n_p,),
       the contact forces) and ``coefficients`` = (dt, a0, a1, a2, alpha, beta_r, gamma,
-      stiffness_factor). Scratch arrays and views of ``work`` are made here (a view made in a
-      step part would be counted at every step).
+      stiffness_factor, a3, a4, a5, c1, c2) (:func:`newmark_coefficients`). Scratch arrays and
+      views of ``work`` are made here (a view made in a step part would be counted at every step).
     * ``begin_step``: the state's part of the right-hand side into work row 0 (the skeleton then
       adds the wire loads at the new time) and what the contact points need;
     * ``update_columns``, in each slack iteration: the cached wire responses ``columns`` for the
@@ -401,12 +438,11 @@ def advance_steps(
     alpha = scalars[1]
     beta_r = scalars[2]
     k_c = scalars[3]
-    a0 = 4.0 / (dt * dt)
-    a1 = 2.0 / dt
-    a2 = 4.0 / dt
+    newmark_gamma = scalars[5]
+    a0, a1, a2, a3, a4, a5, c1, c2 = newmark_coefficients(dt, newmark_gamma)
     gamma = a0 + a1 * alpha
     stiffness_factor = 1.0 + a1 * beta_r
-    coefficients = (dt, a0, a1, a2, alpha, beta_r, gamma, stiffness_factor)
+    coefficients = (dt, a0, a1, a2, alpha, beta_r, gamma, stiffness_factor, a3, a4, a5, c1, c2)
     n_b = taut.shape[1]
     n_d = dropper_c.shape[0]
     n_p, n_m = z.shape
@@ -441,7 +477,7 @@ def advance_steps(
         t = k_step * dt
         predict_pantographs(
             z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n[step], pantograph_load,
-            k_step, a0, a1, a2, z0,
+            k_step, a0, a1, a2, a3, a4, a5, z0,
         )  # fmt: skip
         for p in range(n_p):
             w = pantograph_wire[p]
@@ -482,7 +518,7 @@ def advance_steps(
 
         advance_catenary(*advance_arrays)
         slack[:] = trial
-        finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, dt)
+        finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, a3, newmark_gamma, dt)
         record_step(step, force, z, u, support_dofs, contact_force_n, force_out, head_out, uplift_out)
         int_state[0] = k_step
         if not finite:

@@ -44,7 +44,8 @@ P_EFFORT_WEIGHT = 6
 P_SPEED_M_PER_S = 7
 P_DT_S = 8
 P_FAILURE_HEIGHT_M = 9
-N_FLOAT_PARAMS = 10
+P_NEWMARK_A1_PER_S = 10  # the simulator's Newmark a1 = gamma / (beta dt), for the catenary's velocities
+N_FLOAT_PARAMS = 11
 # env_params[2], the integer scalars
 P_FRAME_MASS = 0  # index of the frame mass the observation reports
 P_FILTERED_REWARD = 1  # 1: the reward sees the 20 Hz low-passed force, 0: the raw force
@@ -198,7 +199,7 @@ def observe(env_state, sim_state, env_params, noise_n, obs):
                 o += 2
     if ints[P_STATE_BLOCK] == 2:
         u, q2 = sim_state[0], sim_state[2]
-        rate = 2.0 / floats[P_DT_S]  # q2 = (2 / dt) u + v (pantogym.kernels.common.newmark_advance)
+        rate = floats[P_NEWMARK_A1_PER_S]  # q2 = a1 u + v (pantogym.kernels.common.newmark_advance)
         for j in range(u.shape[0]):
             obs[o + j] = u[j] / scales[0]
             obs[o + u.shape[0] + j] = (q2[j] - rate * u[j]) / scales[1]

@@ -118,8 +118,8 @@ def _add_contact_responses(n_cv, cvals, ubar, columns, force):
 @njit(cache=True)
 def _advance_catenary(coefficients, u, q1, q2, ubar):
     """The catenary state at the new time from the solution ``ubar`` (every DOF is solved)."""
-    _, a0, a1, a2 = coefficients[:4]
-    newmark_advance(u, q1, q2, ubar, a0, a1, a2, 0, u.shape[0])
+    a2, a3, a4, a5, c1, c2 = coefficients[3], coefficients[8], coefficients[9], coefficients[10], coefficients[11], coefficients[12]
+    newmark_advance(u, q1, q2, ubar, c1, c2, a2, a3, a4, a5, 0, u.shape[0])
 
 
 @njit(cache=True)

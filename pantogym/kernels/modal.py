@@ -35,7 +35,8 @@ STREAMING_FASTMATH = {"contract"}
 # forceinline: inlined into _advance_catenary, which then calls nothing (see the docstring of .common)
 @njit(cache=True, fastmath=STREAMING_FASTMATH, forceinline=True)
 def _modes_pass(
-    advance, u, q1, q2, alpha, gamma, a0, a1, a2, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof,
+    advance, u, q1, q2, alpha, gamma, c1, c2, a2, a3, a4, a5, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start,
+    segment_dof,
     mode_mass, y_b, base_b, r_q,
 ):  # fmt: skip
     """One pass over the modes, segment by segment (inner loops stream; boundary values stay in
@@ -49,6 +50,7 @@ def _modes_pass(
     m_j (q1_j + alpha q2_j) to the boundary rows.
     """
     n_b = base_b.shape[0]
+    plain = a3 == 1.0 and a4 == 1.0 and a5 == 0.0
     band_symmetric_matvec2(mass_band, q1[:n_b], damping_band, q2[:n_b], base_b)
     for i in range(n_b):
         y_b[i] = q1[i] + alpha * q2[i]
@@ -77,8 +79,13 @@ def _modes_pass(
             q2_j = q2[i]
             if advance:
                 x = (r_q[j] - gamma * coupled_u) * inverse_d
-                q1_j = 4.0 * a0 * x - a2 * q2_j - q1_j
-                q2_j = 2.0 * a1 * x - q2_j
+                if plain:  # average acceleration: two multiply-adds fewer, about 3 % of a step
+                    q1_j = c1 * x - a2 * q2_j - q1_j
+                    q2_j = c2 * x - q2_j
+                else:
+                    q1_old = q1_j
+                    q1_j = c1 * x - a2 * q2_j - a3 * q1_old
+                    q2_j = c2 * x - a4 * q2_j - a5 * q1_old
                 q1[i] = q1_j
                 q2[i] = q2_j
                 u[i] = x
@@ -121,11 +128,12 @@ def _arrays(model, work, state, contact, step_arrays, coefficients):
     g_q = np.zeros((n_p, element_mode_shape.shape[3]))
     residual = np.zeros(n_p)
     rho = np.zeros(4)
-    _, a0, a1, a2, alpha, _, gamma, _ = coefficients
+    alpha, gamma = coefficients[4], coefficients[6]
+    a2, a3, a4, a5, c1, c2 = coefficients[3], coefficients[8], coefficients[9], coefficients[10], coefficients[11], coefficients[12]
     if int_state[2] == 0:  # the state's right-hand side, kept from step to step in ``work``
         _modes_pass(
-            False, u, q1, q2, alpha, gamma, a0, a1, a2, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start,
-            segment_dof, mode_mass, y_b, base_b, r_q,
+            False, u, q1, q2, alpha, gamma, c1, c2, a2, a3, a4, a5, mass_band, damping_band, mode_damping, mode_inverse_d,
+            segment_start, segment_dof, mode_mass, y_b, base_b, r_q,
         )  # fmt: skip
         int_state[2] = 1
     begin = (
@@ -277,7 +285,8 @@ def _advance_catenary(
 ):  # fmt: skip
     """The modes, once: S_qq u_q = r_q + sum_p F_p g_q - S_qb u_b; then the new state and the next
     step's right-hand side (it depends on the state only), in one pass over the modes."""
-    _, a0, a1, a2, alpha, _, gamma, _ = coefficients
+    alpha, gamma = coefficients[4], coefficients[6]
+    a2, a3, a4, a5, c1, c2 = coefficients[3], coefficients[8], coefficients[9], coefficients[10], coefficients[11], coefficients[12]
     n_b = ubar_b.shape[0]
     for p in range(force.shape[0]):
         if n_shape[p] > 0 and force[p] != 0.0:
@@ -285,9 +294,9 @@ def _advance_catenary(
             start = element_mode_start[w, e] - n_b
             for j in range(element_mode_count[w, e]):
                 r_q[start + j] += force[p] * g_q[p, j]
-    newmark_advance(u, q1, q2, ubar_b, a0, a1, a2, 0, n_b)
+    newmark_advance(u, q1, q2, ubar_b, c1, c2, a2, a3, a4, a5, 0, n_b)
     _modes_pass(
-        True, u, q1, q2, alpha, gamma, a0, a1, a2, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d,
+        True, u, q1, q2, alpha, gamma, c1, c2, a2, a3, a4, a5, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d,
         segment_start, segment_dof, mode_mass, y_b, base_b, r_q,
     )  # fmt: skip
 
