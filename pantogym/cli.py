@@ -526,6 +526,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.soak:
         return _bench_soak(args)
+    if args.realtime:
+        return _bench_realtime(args)
     if args.env:
         return _bench_envs(args)
     from .simulator import DEFAULT_DT_S
@@ -560,6 +562,30 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     print(_table(headers, table))
     print(f"\nmodal / exact real-time factor (medians, each at its default time step): {ratio:.1f}")
     print(f"{args.repeats} timed passes each after a warm-up call; one core; every dropper checked; no history recorded.")
+    return 0
+
+
+def _bench_realtime(args: argparse.Namespace) -> int:
+    from .studies import bench_realtime
+
+    result = bench_realtime(args.calls)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    headers = ["path", "p50 (ms)", "p99 (ms)", "p99.9 (ms)", "max (ms)", "> 0.2 ms", "> 0.5 ms", "most slack rounds", "unconverged"]
+    table = []
+    for name in ("simulator_step", "realtime_step"):
+        r = result[name]
+        table.append(
+            [name.replace("_", " ")]
+            + [f"{r[k]:.3f}" for k in ("p50_ms", "p99_ms", "p99.9_ms", "max_ms")]
+            + [str(r[k]) for k in ("calls_over_0.2_ms", "calls_over_0.5_ms", "max_slack_iterations", "unconverged_steps")]
+        )
+    print(
+        f"one {result['control_period_s'] * 1e3:g} ms control period ({result['physics_steps_per_call']} physics steps), "
+        f"{result['calls']} calls, {result['case']}"
+    )
+    print(_table(headers, table))
     return 0
 
 
@@ -832,6 +858,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--env", action="store_true", help="time the Gymnasium environments instead (env steps per second)")
     p.add_argument("--soak", action="store_true", help="soak the native vector env instead: memory growth over many autoreset episodes")
+    p.add_argument("--realtime", action="store_true", help="latency of one 5 ms control step instead: Simulator.step, the real-time step")
+    p.add_argument("--calls", type=int, default=100_000, help="timed calls per path with --realtime (default 100 000)")
     p.add_argument("--episodes", type=int, default=50, help="episodes per copy with --soak")
     p.add_argument("--no-trace", action="store_true", help="--soak without tracemalloc: RSS only, at full speed")
     p.add_argument("--num-envs", type=int, nargs="+", default=None, help="copies of the native vector env (--env: 1 8 64, --soak: 8)")

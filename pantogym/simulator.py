@@ -49,16 +49,21 @@ from .kernels.common import (
     DIAG_REFACTORISATIONS,
     DIAG_SLACK_ITERATIONS,
     DIAG_UNCONVERGED_STEPS,
+    MAX_SLACK_ITERATIONS,
+    REALTIME_SLACK_ITERATIONS,
     STATUS_NOT_FINITE,
     STATUS_OK,
+    STATUS_PAST_END,
     newmark_coefficients,
+    step_scratch,
 )
+from .kernels.control import advance_realtime, new_copy_list
 from .kernels.exact import advance_exact
 from .kernels.modal import advance_modal
 from .metrics import contact_statistics
 from .pantograph import PantographModel, build_pantograph_model
 
-__all__ = ["Simulator", "SimulationResult", "simulate", "DEFAULT_DT_S", "default_dt_s", "SimulationError"]
+__all__ = ["Simulator", "SimulationResult", "RealtimeStepper", "simulate", "DEFAULT_DT_S", "default_dt_s", "SimulationError"]
 
 MODELS = ("modal", "exact")
 CONTACTS = ("penalty", "constraint")
@@ -569,7 +574,7 @@ class Simulator:
         matrices = self._matrices(tuple(broken.tolist()))
         *wire_loads, wire_load_dt = self._wire_load_arrays()
         loads = (pantograph_load, *wire_loads)
-        scalars = np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, wire_load_dt, self.newmark_gamma])
+        scalars = np.array([dt, alpha, beta, pan.contact_stiffness_n_per_m, wire_load_dt, self.newmark_gamma, MAX_SLACK_ITERATIONS])
         if self.modal is None:
             fe = self._plant_fe
             n = n_b = fe.n_dofs
@@ -577,7 +582,7 @@ class Simulator:
             dropper_dofs = (fe.dropper_contact_dof, fe.dropper_messenger_dof)
             support_dofs = fe.support_contact_dof
             taut, model_params = s_taut, (fe.mass_band, damping_band)
-            work = (np.zeros((3, n)),)
+            model_work = ()
             self._kernel = advance_exact
         else:
             mod = self._plant_modal
@@ -596,8 +601,10 @@ class Simulator:
                 mod.boundary_mass_band, damping_band, alpha + beta * mod.mode_eigenvalue, 1.0 / mode_d, *mod.segment_layout(),
                 *element_arrays,
             )  # fmt: skip
-            work = (np.zeros((5, n)), np.zeros((n_p, n_b)))
+            shapes = mod.element_mode_shape.shape[-1]  # the most modes of one segment
+            model_work = (np.zeros((n_p, n_b)), np.zeros((n_p, 4)), np.zeros((n_p, shapes)), np.zeros(n_p), np.zeros(4))
             self._kernel = advance_modal
+        work = (np.zeros((3 if self.modal is None else 5, n)), step_scratch(n, n_d, n_p, n_m, wire_loads[0].shape[1]), model_work)
         self._u, self._q1, self._q2 = np.zeros(n), np.zeros(n), np.zeros(n)
         state = (
             self._u, self._q1, self._q2, self._slack, np.zeros_like(taut), np.zeros(n_d, dtype=np.bool_),
@@ -669,7 +676,7 @@ class Simulator:
 
     def _evolving_arrays(self) -> list[np.ndarray]:
         """Every array the kernel changes, the records and diagnostics aside."""
-        return [*self._kernel_state, *self._kernel_work]
+        return [*self._kernel_state, *_arrays_in(self._kernel_work)]
 
     def reset(self) -> None:
         """Back to the starting state (time 0, static state, pantographs at rest), in place."""
@@ -827,6 +834,10 @@ class Simulator:
             raise SimulationError(f"the simulation reached {what} at t = {self.time_s:.4f} s (step {self.step_index})")
         return self._force.copy()
 
+    def realtime(self, control_period_s: float = 0.005, *, max_slack_iterations: int = REALTIME_SLACK_ITERATIONS) -> RealtimeStepper:
+        """A real-time step for hardware-in-the-loop rigs: see :class:`RealtimeStepper`."""
+        return RealtimeStepper(self, control_period_s, max_slack_iterations=max_slack_iterations)
+
     def run(self, actuator_force_n: float | np.ndarray | None = None, *, progress: bool | None = None) -> SimulationResult:
         """Run to the end of the section with a constant actuator force and return the records."""
         if progress is None:
@@ -865,6 +876,79 @@ class Simulator:
             pantograph_track=None if self.neighbour is None else self.pantograph_track.copy(),
             support_track=None if self.neighbour is None else np.repeat([0, 1], len(self.catenary.support_x_m)),
         )
+
+
+class RealtimeStepper:
+    """One control period of a :class:`Simulator` at a time, for hardware-in-the-loop rigs.
+
+    Everything a call touches is allocated here: the actuator commands, the outputs, the kernel's
+    scratch (:func:`pantogym.kernels.common.step_scratch`); and the simulator's arrays travel in a
+    numba typed list, so a call neither allocates nor unboxes them. The kernel is compiled (or
+    loaded from numba's cache) here too, by a call of no steps. So :meth:`step` does nothing but
+    the physics: no compile, no allocation that could wake the garbage collector.
+
+    Per step, at most ``max_slack_iterations`` rounds find the slack droppers (the simulator's own
+    bound is 200); a step that reaches it goes on with its last trial set and counts in
+    ``simulator.diagnostics["unconverged_steps"]``. The simulator's time history (``record``) is
+    not written while it is stepped from here.
+
+    Usage: write the commands into :attr:`actuator_force_n` (``(n_steps, n_pantographs)`` in N,
+    one row per physics step), call :meth:`step`, read :attr:`contact_force_n`.
+
+    Attributes:
+        n_steps: physics steps per call (``control_period_s / dt_s``).
+        actuator_force_n: (n_steps, n_simulated_pantographs) commands of the next call, N (a
+            neighbouring train's columns stay 0: it is passive).
+        contact_force_n: (n_simulated_pantographs,) contact force after the last call, N: the
+            simulator's own array, updated in place.
+        step_forces_n: (n_simulated_pantographs, n_steps) contact force at each physics step of
+            the last call, N.
+    """
+
+    def __init__(self, simulator: Simulator, control_period_s: float = 0.005, *, max_slack_iterations: int = REALTIME_SLACK_ITERATIONS):
+        period = positive_number("control_period_s", control_period_s)
+        n_steps = round(period / simulator.dt_s)
+        if n_steps < 1 or abs(n_steps * simulator.dt_s - period) > 1e-9 * period:
+            raise ValueError(f"control_period_s must be a whole multiple of the {simulator.dt_s} s physics step, got {control_period_s!r}")
+        if isinstance(max_slack_iterations, bool) or not isinstance(max_slack_iterations, (int, np.integer)) or max_slack_iterations < 1:
+            raise ValueError(f"max_slack_iterations must be an integer >= 1, got {max_slack_iterations!r}")
+        self.simulator = simulator
+        self.n_steps = int(n_steps)
+        n_p = simulator.n_simulated_pantographs
+        self.actuator_force_n = np.zeros((self.n_steps, n_p))
+        self.contact_force_n = simulator._force
+        self.step_forces_n = np.zeros((n_p, self.n_steps))
+        out = (self.step_forces_n, np.zeros((simulator._n_support_records, self.n_steps)), np.zeros((n_p, self.n_steps)))
+        taut, droppers, geometry, supports, pantographs, loads, scalars, model = simulator._kernel_params
+        scalars = scalars.copy()  # the simulator's own bound stays
+        scalars[6] = int(max_slack_iterations)
+        scalars.flags.writeable = False
+        params = (taut, droppers, geometry, supports, pantographs, loads, scalars, model)
+        self._state = simulator._kernel_state
+        steps_total = np.array([simulator.n_steps_total], dtype=np.int64)
+        listed = (self.actuator_force_n, self._state, params, simulator._kernel_work, out, simulator._diagnostics, steps_total)
+        self._copies = new_copy_list(listed)
+        self._check(advance_realtime(0, self._copies))  # compiles (or loads) it; moves nothing
+
+    def step(self) -> np.ndarray:
+        """Advance one control period with :attr:`actuator_force_n`; returns :attr:`contact_force_n` (N,
+        the same array at every call). SimulationError if the pass would leave the section (nothing
+        is done then; ``simulator.reset()`` starts it again) or the state is lost."""
+        if self.simulator._kernel_state is not self._state:
+            raise SimulationError("the simulator was redrawn or rebuilt: make a new real-time stepper for it")
+        status = advance_realtime(self.n_steps, self._copies)
+        if status:
+            self._check(status)
+        return self.contact_force_n
+
+    def _check(self, status: int) -> None:
+        if status == STATUS_OK:
+            return
+        sim = self.simulator
+        if status == STATUS_PAST_END:
+            raise SimulationError(f"cannot advance {self.n_steps} steps: only {sim.steps_left} are left before the section's end")
+        what = "a non-finite state" if status == STATUS_NOT_FINITE else "a system that is not positive definite"
+        raise SimulationError(f"the simulation reached {what} at t = {sim.time_s:.4f} s (step {sim.step_index})")
 
 
 def simulate(

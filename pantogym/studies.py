@@ -24,6 +24,7 @@ __all__ = [
     "agreement_tolerance",
     "BenchRow",
     "bench_model",
+    "bench_realtime",
     "bench_env",
     "bench_vector_env",
     "soak_vector_env",
@@ -211,6 +212,75 @@ def bench_model(
         first_call_s=first_call,
         wall_s=walls,
     )
+
+
+def bench_realtime(
+    calls: int = 100_000,
+    catenary: str = "benchmark-2015",
+    pantograph: str = "benchmark-2015",
+    speed_kmh: float = 320.0,
+    *,
+    control_period_s: float = 0.005,
+    disturbances: str | None = "nominal",
+    seed: int = 0,
+) -> dict:
+    """Latency of one control period, ``calls`` times, through :meth:`Simulator.step` and through
+    the real-time step (:meth:`Simulator.realtime`), on the environments' default case (modal
+    model, a line drawn with ``disturbances``). The command changes at every call (uniform within
+    +/-150 N, drawn beforehand); at the end of a pass the simulator restarts (``reset``, not
+    timed). One warm-up pass of each first. The garbage collector stays on.
+
+    Returns per path the latency's p50, p99, p99.9 and maximum in ms, the calls over 0.2 and
+    0.5 ms, and the slack solver's counters over the timed calls.
+    """
+    import numpy as np
+
+    sim = Simulator(catenary, pantograph, speed_kmh, disturbances=disturbances, rng=seed, record=False)
+    stepper = sim.realtime(control_period_s)
+    n = stepper.n_steps
+    commands = np.random.default_rng(seed).uniform(-150.0, 150.0, calls).tolist()
+    latency_ns = np.zeros(calls)
+    clock = time.perf_counter_ns
+
+    def through_step(i: int) -> None:
+        sim.step(commands[i], n)
+
+    def through_realtime(i: int) -> None:
+        stepper.actuator_force_n.fill(commands[i])
+        stepper.step()
+
+    result = {"case": f"{catenary} / {pantograph} at {speed_kmh:g} km/h, {disturbances or 'ideal'} line", "calls": calls,
+              "control_period_s": control_period_s, "physics_steps_per_call": n}  # fmt: skip
+    for name, call in (("simulator_step", through_step), ("realtime_step", through_realtime)):
+        sim.reset()
+        while sim.steps_left >= n:  # warm-up pass
+            call(0)
+        sim.reset()
+        most, unconverged = 0, 0  # the solver's counters, summed over the passes (a reset clears them)
+
+        def count() -> None:
+            nonlocal most, unconverged
+            d = sim.diagnostics
+            most, unconverged = max(most, d["max_slack_iterations"]), unconverged + d["unconverged_steps"]
+
+        for i in range(calls):
+            if sim.steps_left < n:
+                count()
+                sim.reset()
+            t0 = clock()
+            call(i)
+            latency_ns[i] = clock() - t0
+        count()
+        ms = latency_ns / 1e6
+        result[name] = {
+            **{f"p{q:g}_ms": float(np.percentile(ms, q)) for q in (50, 99, 99.9)},
+            "max_ms": float(ms.max()),
+            "calls_over_0.2_ms": int((ms > 0.2).sum()),
+            "calls_over_0.5_ms": int((ms > 0.5).sum()),
+            "max_slack_iterations": most,
+            "unconverged_steps": unconverged,
+        }
+    return result
 
 
 def bench_env(env_id: str = "pantogym/Pantograph-v1", *, episodes: int = 3, **kwargs) -> dict:

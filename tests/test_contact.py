@@ -90,7 +90,11 @@ def test_penalty_contact_converges_to_the_constraint_contact(model):
     penalty, constraint = rows[:-1], rows[-1]
     assert constraint["contact"] == "constraint" and len(penalty) >= 4
     differences = [r["max_force_difference_n"] for r in penalty]
-    assert all(b < a for a, b in zip(differences, differences[1:])), differences
+    # the exact model's rigid head is sensitive to round-off near the limit (builds of the same code
+    # differ by 0.4 N in max |dF| at 1e7-1e8 N/m: lift-offs at the curvature jumps), so there the
+    # decades must fall only until 1e6 N/m
+    falling = differences if model == "modal" else differences[:3]
+    assert all(b < a for a, b in zip(falling, falling[1:])), differences
     assert differences[-1] < differences[0] / 20
     for key in ("fm", "sigma", "max", "min"):  # the 20 Hz-filtered statistics
         changes = [abs(r[f"{key}_change"]) for r in penalty]
@@ -186,9 +190,10 @@ def test_rigid_head_follows_the_wire_and_lifts_off_at_low_uplift():
     assert len(lifted) > 20 and len(pressed) > 1000  # contact is lost for a while, then found again
     assert np.abs(pressed).max() < 1e-9  # pressed, the head is on the wire (m)
     assert np.max(lifted) <= 1e-12 and np.min(lifted) < -5e-4  # lifted, below it (measured: by up to 1.4 mm)
-    nominal = simulate(LINE, LINE, SPEED_KMH, model="exact", contact="constraint", progress=False).statistics()[0]["loss_pct"]
-    weak = simulate(LINE, low, SPEED_KMH, model="exact", contact="constraint", progress=False).statistics()[0]["loss_pct"]
-    assert weak > nominal + 2.0  # measured: 17.7 % against 13.3 % (the penalty spring: 1.5 % against 0 %)
+    # on the modal model, whose loss of contact is not the exact model's mesh artefact (docs/contact.md)
+    nominal = simulate(LINE, LINE, SPEED_KMH, contact="constraint", progress=False).statistics()[0]["loss_pct"]
+    weak = simulate(LINE, low, SPEED_KMH, contact="constraint", progress=False).statistics()[0]["loss_pct"]
+    assert weak > nominal + 3.0  # measured: 10.0 % against 4.2 % (the penalty spring: 1.5 % against 0 %)
 
 
 def test_constraint_contact_is_refused_on_a_string_and_bad_options_are_named():

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pantogym.kernels.common import step_scratch
 from pantogym.simulator import Simulator
 
 CATENARY = PANTOGRAPH = "en50318-2002"
@@ -124,7 +125,7 @@ def _two_tracks(sim: Simulator, start_x, velocity, z0) -> tuple[tuple, tuple, tu
     )
     if sim.modal is None:
         model = tuple(_block_diagonal(band) for band in model)
-        work = (np.zeros((3, 2 * n)),)
+        model_work = ()
     else:
         # boundary DOFs of both copies first, then the modes of both
         n_q = n - n_b
@@ -148,13 +149,15 @@ def _two_tracks(sim: Simulator, start_x, velocity, z0) -> tuple[tuple, tuple, tu
             wires(mode_shape, mode_shape),
             wires(residual, residual),
         )
-        work = (np.zeros((5, 2 * n)), np.zeros((2, 2 * n_b)))
+        shapes = work[2][2].shape[1]
+        model_work = (np.zeros((2, 2 * n_b)), np.zeros((2, 4)), np.zeros((2, shapes)), np.zeros(2), np.zeros(4))
     pantographs = pantographs[:START_X] + (np.asarray(start_x, dtype=float), np.asarray(velocity, dtype=float), np.array([0, 1]))
     loads = (np.zeros((0, 2, z0.shape[1])), *loads[1:])
     supports = pair([support_dofs, _offset(support_dofs, n_b)])
     params = (_block_diagonal(taut), droppers, geometry, supports, pantographs, loads, scalars, model)
     _read_only(params)  # as the Simulator's: the kernel's results can differ by round-off between its specialisations
     n_d = 2 * dropper_c.shape[0]
+    work = (np.zeros((work[0].shape[0], 2 * n)), step_scratch(2 * n, n_d, 2, z0.shape[1], loads[1].shape[1]), model_work)
     state = (
         np.zeros(2 * n), np.zeros(2 * n), np.zeros(2 * n), np.zeros(n_d, dtype=np.bool_), np.zeros_like(params[TAUT]),
         np.zeros(n_d, dtype=np.bool_), np.zeros((2, 4, 2 * n_b)), np.full(2, -1, dtype=np.int64), np.zeros(3, dtype=np.int64),

@@ -12,11 +12,11 @@ from numba import njit
 
 
 @njit(cache=True)
-def band_ldl(band: np.ndarray) -> bool:
-    """In-place LDL^T factor of an SPD banded matrix; False if it is not positive definite."""
+def band_ldl(band: np.ndarray, d: np.ndarray) -> bool:
+    """In-place LDL^T factor of an SPD banded matrix; False if it is not positive definite. ``d``
+    (>= n) is scratch for the pivots."""
     p = band.shape[0] - 1
     n = band.shape[1]
-    d = np.empty(n)
     for j in range(n):
         s = band[0, j]
         for k in range(1, min(p, j) + 1):

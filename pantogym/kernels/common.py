@@ -43,6 +43,7 @@ from .banded import band_ldl, band_ldl_solve
 STATUS_OK = 0
 STATUS_NOT_FINITE = 1
 STATUS_NOT_POSITIVE_DEFINITE = 2
+STATUS_PAST_END = 3  # the real-time step (kernels.control.advance_realtime): the pass would leave the section
 
 # diagnostics[i]
 DIAG_REFACTORISATIONS = 0
@@ -51,6 +52,9 @@ DIAG_UNCONVERGED_STEPS = 2
 DIAG_MAX_SLACK_ITERATIONS = 3
 
 MAX_SLACK_ITERATIONS = 200
+# The real-time step's bound [A]: Murty's one-at-a-time rule starts after MURTY_AFTER_ITERATIONS,
+# and no step of the default case at 320 km/h (nominal disturbances) needed more than 3 (docs/performance.md).
+REALTIME_SLACK_ITERATIONS = 8
 MURTY_AFTER_ITERATIONS = 8
 CONTACT_TOLERANCE_N = 1e-9
 
@@ -138,14 +142,14 @@ def factor_matches(factor_valid, factor_slack, trial):
 
 
 @njit(cache=True)
-def ensure_factor(int_state, factor_slack, trial, s_taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics):
+def ensure_factor(int_state, factor_slack, trial, s_taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics, pivots):
     """Make ``factor`` the factor for the slack set ``trial``; returns (positive definite, refactored).
 
     ``int_state[1]`` is 1 while ``factor`` holds the factor of ``factor_slack``.
     """
     if factor_matches(int_state[1] == 1, factor_slack, trial):
         return True, False
-    if not refactor_for_slack(s_taut, factor, trial, dropper_c, dropper_m, dropper_k, stiffness_factor):
+    if not refactor_for_slack(s_taut, factor, trial, dropper_c, dropper_m, dropper_k, stiffness_factor, pivots):
         int_state[1] = 0
         return False, True
     factor_slack[:] = trial
@@ -177,8 +181,8 @@ def record_step(step, force, z, u, support_dofs, contact_force_n, force_out, hea
 
 
 @njit(cache=True)
-def refactor_for_slack(s_taut, factor, slack, dropper_c, dropper_m, dropper_k, stiffness_factor):
-    """Factor S for a slack set: S_taut without the slack droppers' stiffness and damping."""
+def refactor_for_slack(s_taut, factor, slack, dropper_c, dropper_m, dropper_k, stiffness_factor, pivots):
+    """Factor S for a slack set: S_taut without the slack droppers' stiffness and damping (``pivots``: scratch, n)."""
     factor[:, :] = s_taut
     for d in range(slack.shape[0]):
         if slack[d]:
@@ -189,7 +193,7 @@ def refactor_for_slack(s_taut, factor, slack, dropper_c, dropper_m, dropper_k, s
             factor[0, m] -= ks
             lo = min(c, m)
             factor[max(c, m) - lo, lo] += ks
-    return band_ldl(factor)
+    return band_ldl(factor, pivots)
 
 
 @njit(cache=True)
@@ -233,15 +237,15 @@ def check_droppers(u_new, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiff
 @njit(cache=True)
 def predict_pantographs(
     z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n, pantograph_load, k_step,
-    a0, a1, a2, a3, a4, a5, z0,
+    a0, a1, a2, a3, a4, a5, z0, rp,
 ):  # fmt: skip
-    """Pantograph positions at the new time without contact force (``z0``, per pantograph).
+    """Pantograph positions at the new time without contact force (``z0``, per pantograph; ``rp``
+    (n_m,): scratch).
 
     ``pantograph_load`` (n_t, n_p, n_m): disturbance forces on the masses at each step (row
     ``k_step``, the new time), or an array with no rows: none.
     """
     n_p, n_m = z.shape
-    rp = np.empty(n_m)
     loaded = pantograph_load.shape[0] > 0
     for p in range(n_p):
         for j in range(n_m):
@@ -356,6 +360,20 @@ def add_wire_loads(rhs_b, rhs_q, n_b, t, load_dt, series, rows, cols, values, zo
         i += 1
 
 
+def step_scratch(n_dofs: int, n_droppers: int, n_pantographs: int, n_masses: int, n_load_zones: int) -> tuple:
+    """The scratch arrays of :func:`advance_steps` (``work[1]``), made once per simulator: the
+    trial and checked slack sets (n_d,), the contact points' DOFs, shape values, value counts,
+    elements and static heights, the pantographs' predicted positions, head compliances, gaps,
+    coupling and contact forces, the wire loads' zone values, a pantograph right-hand side and
+    the banded factorisation's pivots (n)."""
+    n_p = n_pantographs
+    return (
+        np.zeros(n_droppers, dtype=np.bool_), np.zeros(n_droppers, dtype=np.bool_), np.zeros((n_p, 4), dtype=np.int64),
+        np.zeros((n_p, 4)), np.zeros(n_p, dtype=np.int64), np.zeros(n_p, dtype=np.int64), np.zeros(n_p), np.zeros((n_p, n_masses)),
+        np.zeros(n_p), np.zeros(n_p), np.zeros((n_p, n_p)), np.zeros(n_p), np.zeros(n_load_zones), np.zeros(n_masses), np.zeros(n_dofs),
+    )  # fmt: skip
+
+
 # inlined (numba IR) into each model's kernel: the model's functions are then plain calls, not
 # values (a function passed on as a value is a pointer, which numba's on-disk cache cannot keep)
 @njit(cache=True, inline="always")
@@ -392,12 +410,15 @@ def advance_steps(
       values) (see :func:`predict_pantographs`, :func:`add_wire_loads`);
     * ``scalars`` = (dt_s, Rayleigh alpha_per_s, Rayleigh beta_s, contact_stiffness_n_per_m (inf:
       the constraint contact, :func:`solve_contact`), wire load sampling step in s, Newmark's
-      gamma (:func:`newmark_coefficients`));
+      gamma (:func:`newmark_coefficients`), the bound on slack iterations per step (a step that
+      reaches it goes on with its last trial set and counts as unconverged; MAX_SLACK_ITERATIONS
+      unless a real-time loop needs a tighter one));
     * ``model``: the catenary model's own arrays (see its kernel).
 
-    ``work``: ``work[0]`` (>= 3, n) holds in rows 0-2 the right-hand side on the solved DOFs, the
-    same with the slack droppers' forces, and the solution; further rows and entries are the
-    model's. ``out`` = (force_out (n_p, n_steps), uplift_out (n_s, n_steps), head_out (n_p,
+    ``work`` = (rows, scratch, the model's own): ``rows`` (>= 3, n) holds in rows 0-2 the
+    right-hand side on the solved DOFs, the same with the slack droppers' forces, and the
+    solution (further rows are the model's); ``scratch`` is the step's own (:func:`step_scratch`),
+    so that a call allocates nothing. ``out`` = (force_out (n_p, n_steps), uplift_out (n_s, n_steps), head_out (n_p,
     n_steps)): column ``i`` of each is written at step ``i``.
 
     The model's parts (see the module docstring for why they look as they do):
@@ -450,21 +471,12 @@ def advance_steps(
     rhs = work[0][0, :n_b]
     rr = work[0][1, :n_b]
     solution = work[0][2, :n_b]
-    trial = np.empty(n_d, dtype=np.bool_)
-    new_slack = np.empty(n_d, dtype=np.bool_)
-    dofs = np.empty((n_p, 4), dtype=np.int64)
-    values = np.zeros((n_p, 4))
-    n_values = np.zeros(n_p, dtype=np.int64)
-    elements = np.zeros(n_p, dtype=np.int64)
-    static_height = np.zeros(n_p)
+    trial, new_slack, dofs, values, n_values, elements, static_height, z0, head_compliance, gap0, coupling, force, zone_load, rp, pivots = (
+        work[1]
+    )  # fmt: skip
     contact = (pantograph_wire, elements, n_values, dofs, values, static_height)
     wire_load_dt = scalars[4]
-    z0 = np.zeros((n_p, n_m))
-    head_compliance = np.zeros(n_p)
-    gap0 = np.zeros(n_p)
-    coupling = np.zeros((n_p, n_p))
-    force = np.zeros(n_p)
-    zone_load = np.empty(loads[1].shape[1])
+    max_iterations = int(scalars[6])
     wire_load_series, wire_load_rows, wire_load_cols, wire_load_values = loads[1:]
     mode_rows, begin_arrays, column_arrays, response_arrays, add_arrays, advance_arrays = model_arrays(
         params[7], work, state, contact, (z0, gap0, coupling, force), coefficients
@@ -477,7 +489,7 @@ def advance_steps(
         t = k_step * dt
         predict_pantographs(
             z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n[step], pantograph_load,
-            k_step, a0, a1, a2, a3, a4, a5, z0,
+            k_step, a0, a1, a2, a3, a4, a5, z0, rp,
         )  # fmt: skip
         for p in range(n_p):
             w = pantograph_wire[p]
@@ -493,10 +505,10 @@ def advance_steps(
             trial[d] = slack[d]
         converged = False
         iterations = 0
-        while iterations < MAX_SLACK_ITERATIONS:
+        while iterations < max_iterations:
             iterations += 1
             positive, refactored = ensure_factor(
-                int_state, factor_slack, trial, taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics
+                int_state, factor_slack, trial, taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics, pivots
             )
             if not positive:
                 return STATUS_NOT_POSITIVE_DEFINITE

@@ -29,6 +29,7 @@ from numba import njit, prange
 from numba.extending import overload
 from numba.typed import List
 
+from .common import STATUS_OK, STATUS_PAST_END
 from .exact import advance_exact
 from .modal import advance_modal
 from .signals import actuator_response, filter_contact_forces
@@ -64,8 +65,9 @@ def _advance(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics)
 
 @overload(_advance)
 def _advance_overload(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics):
-    """The simulator's kernel, chosen while typing: the modal one keeps two work arrays, the exact one."""
-    if len(sim_work) == 2:
+    """The simulator's kernel, chosen while typing: the modal one keeps work arrays of its own
+    (``sim_work[2]``), the exact one none."""
+    if len(sim_work.types[2]) > 0:
 
         def modal(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics):
             return advance_modal(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics)
@@ -283,6 +285,24 @@ def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, f
         for i in range(n):
             if active[i]:
                 status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copies[i], obs[i], terms[i], forces_out[i])
+
+
+@njit(cache=True)
+def advance_realtime(n_steps, copies):
+    """The real-time step of one simulator (:class:`pantogym.simulator.RealtimeStepper`):
+    ``copies[0]`` = (forces (n_steps, n_p) N, sim_state, sim_params, sim_work, out, diagnostics,
+    steps_total (1,)), the actuator forces and the simulator's kernel arrays with an ``out`` of
+    ``n_steps`` columns; advances ``n_steps`` physics steps and returns a STATUS_* code,
+    STATUS_PAST_END (nothing done) if the pass would leave the section. Every array travels in
+    the typed list: an array passed from Python is unboxed into a new reference-counted wrapper
+    at every call (an allocation each), and unboxing the simulator's fifty-odd arrays costs
+    microseconds."""
+    forces, sim_state, sim_params, sim_work, out, diagnostics, steps_total = copies[0]
+    if n_steps == 0:
+        return STATUS_OK
+    if sim_state[SIM_INT_STATE][0] + n_steps > steps_total[0]:
+        return STATUS_PAST_END
+    return _advance(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics)
 
 
 @njit(cache=True)

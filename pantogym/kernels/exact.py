@@ -128,8 +128,9 @@ def advance_exact(n_steps, actuator_force_n, state, params, work, out, diagnosti
     docstring describes the arguments); returns a STATUS_* code.
 
     The full model's parts: ``taut`` is S with every dropper taut on all n DOFs (n_b = n);
-    ``params[-1]`` = (mass band, damping band) of the FE model; ``work`` = (rows (3, n),): the
-    right-hand side, the same with the slack droppers' forces, the solution; ``columns`` (n_p, 4,
+    ``params[-1]`` = (mass band, damping band) of the FE model; ``work`` = (rows (3, n), the
+    step's scratch, ()): the right-hand side, the same with the slack droppers' forces, the
+    solution; ``columns`` (n_p, 4,
     n) hold S^-1 N at the FE DOFs of each pantograph's element, ``column_key`` (n_p,) that element
     (of the pantograph's wire).
     """

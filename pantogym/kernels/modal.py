@@ -21,7 +21,6 @@ leading wire axis; the boundary DOFs of every wire come first, then the modes of
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from .banded import band_ldl_solve_many, band_symmetric_matvec2
@@ -108,26 +107,23 @@ def _modes_pass(
 def _arrays(model, work, state, contact, step_arrays, coefficients):
     """The model's part once per call (see common.advance_steps): the state's right-hand side,
     base_b and r_q, made if ``work`` does not hold it yet (``int_state[2]``: the steps keep it up
-    to date), and the arrays of each step part, in its argument order. Made here: per pantograph,
-    the contact point's reduced shape on its segment's boundary DOFs g_b (n_p, 4) and modes g_q
-    (n_p, n_modes max), its residual flexibility (n_p,), and a (4,) scratch rho; the views of
-    ``work``: the state's right-hand side on the boundary base_b, the solution ubar_b, the mode
-    rows r_q, scratch y_b."""
+    to date), and the arrays of each step part, in its argument order. From the model's own work
+    arrays (``work[2]``): per pantograph, the response to a unit contact force on the boundary
+    response_b, the contact point's reduced shape on its segment's boundary DOFs g_b (n_p, 4) and
+    modes g_q (n_p, n_modes max), its residual flexibility (n_p,), and a (4,) scratch rho; the
+    views of ``work[0]``: the state's right-hand side on the boundary base_b, the solution ubar_b,
+    the mode rows r_q, scratch y_b."""
     (
         mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, element_segment,
         element_boundary_dof, element_boundary_shape, element_mode_start, element_mode_count, element_mode_shape, element_residual,
     ) = model  # fmt: skip
-    rows, response_b = work
+    rows, (response_b, g_b, g_q, residual, rho) = work[0], work[2]
     u, q1, q2, factor, columns, column_segment, int_state = state[0], state[1], state[2], state[4], state[6], state[7], state[8]
     z0, gap0, coupling, force = step_arrays
     wires, elements, n_shape, _, shape, static_height = contact
     n_p, n_b = response_b.shape
     n_q = rows.shape[1] - n_b
     base_b, ubar_b, r_q, y_b = rows[0, :n_b], rows[2, :n_b], rows[3, :n_q], rows[4, :n_b]
-    g_b = np.zeros((n_p, 4))
-    g_q = np.zeros((n_p, element_mode_shape.shape[3]))
-    residual = np.zeros(n_p)
-    rho = np.zeros(4)
     alpha, gamma = coefficients[4], coefficients[6]
     a2, a3, a4, a5, c1, c2 = coefficients[3], coefficients[8], coefficients[9], coefficients[10], coefficients[11], coefficients[12]
     if int_state[2] == 0:  # the state's right-hand side, kept from step to step in ``work``
@@ -314,10 +310,11 @@ def advance_modal(n_steps, actuator_force_n, state, params, work, out, diagnosti
     index of the element's segment's first mode), element_mode_count (n_w, n_e),
     element_mode_shape (n_w, n_e, 4, n_modes max), element_residual (n_w, n_e, 4, 4)); the
     element arrays per wire, on the grid ``station_x``; the wire loads' rows are over the boundary
-    DOFs (modes eliminated) then the modes. ``work`` = (rows (5, n), response_b (n_p, n_b)): rows 0-2
-    as in advance_steps (the right-hand side kept from step to step: ``int_state[2]`` is 1 once it
-    is there), row 3 the mode rows r_q, row 4 scratch; ``response_b`` the response to a unit contact
-    force on the boundary DOFs. ``columns`` (n_p, 4, n_b) cache Sigma^-1 at the boundary DOFs of each
+    DOFs (modes eliminated) then the modes. ``work`` = (rows (5, n), the step's scratch, (response_b
+    (n_p, n_b), g_b (n_p, 4), g_q (n_p, n_modes max), residual (n_p,), rho (4,))): rows 0-2 as in
+    advance_steps (the right-hand side kept from step to step: ``int_state[2]`` is 1 once it is
+    there), row 3 the mode rows r_q, row 4 scratch; ``response_b`` the response to a unit contact
+    force on the boundary DOFs (see :func:`_arrays` for the rest). ``columns`` (n_p, 4, n_b) cache Sigma^-1 at the boundary DOFs of each
     pantograph's segment, ``column_key`` (n_p,) that segment.
     """
     return advance_steps(
