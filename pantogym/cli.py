@@ -528,6 +528,18 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return _bench_soak(args)
     if args.realtime:
         return _bench_realtime(args)
+    if args.ppo:
+        from .studies import bench_ppo_env_share
+
+        share = bench_ppo_env_share(args.ppo_steps)
+        if args.json:
+            print(json.dumps(share, indent=2))
+        else:
+            print(
+                f"PPO ({share['config']} on {share['task']}, {share['n_envs']} copies): {share['steps']} steps in {share['wall_s']:.1f} s "
+                f"({share['steps_per_s']:.0f} steps/s), {share['env_s']:.1f} s of it in the env: {share['env_share_pct']:.1f} %"
+            )
+        return 0
     if args.env:
         return _bench_envs(args)
     from .simulator import DEFAULT_DT_S
@@ -860,6 +872,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--soak", action="store_true", help="soak the native vector env instead: memory growth over many autoreset episodes")
     p.add_argument("--realtime", action="store_true", help="latency of one 5 ms control step instead: Simulator.step, the real-time step")
     p.add_argument("--calls", type=int, default=100_000, help="timed calls per path with --realtime (default 100 000)")
+    p.add_argument("--ppo", action="store_true", help="the share of PPO's training wall time spent in the env instead (rl extra)")
+    p.add_argument("--ppo-steps", type=int, default=20_480, help="timed PPO steps with --ppo (default 20 480)")
     p.add_argument("--episodes", type=int, default=50, help="episodes per copy with --soak")
     p.add_argument("--no-trace", action="store_true", help="--soak without tracemalloc: RSS only, at full speed")
     p.add_argument("--num-envs", type=int, nargs="+", default=None, help="copies of the native vector env (--env: 1 8 64, --soak: 8)")

@@ -25,6 +25,7 @@ __all__ = [
     "BenchRow",
     "bench_model",
     "bench_realtime",
+    "bench_ppo_env_share",
     "bench_env",
     "bench_vector_env",
     "soak_vector_env",
@@ -281,6 +282,46 @@ def bench_realtime(
             "unconverged_steps": unconverged,
         }
     return result
+
+
+def bench_ppo_env_share(steps: int = 20_480, *, config: str = "ppo", task: str = "default", seed: int = 0) -> dict:
+    """The share of PPO's wall time spent in the environment: the shipped training program's env
+    (``pantogym.benchmark.training.make_training_env``: for ``ppo`` on ``default``, 8 native copies
+    behind the SB3 adapter, VecNormalize, one torch thread) and its hyperparameters, ``steps``
+    environment steps after a warm-up of 2 048, with the vector env's ``step_wait`` and ``reset``
+    timed from inside. Needs the ``rl`` extra."""
+    from stable_baselines3 import PPO
+
+    from .benchmark.training import make_training_env, parse_args, seed_everything
+
+    args = parse_args(["--config", config, "--task", task, "--seed", str(seed)])
+    if args.algo != "ppo":
+        raise ValueError(f"config {config!r} trains {args.algo}, not ppo")
+    seed_everything(args.seed, args.torch_threads)
+    env = make_training_env(args, None)
+    inner = env.venv if hasattr(env, "venv") else env  # the VecEnv under VecNormalize
+    spent = [0.0]
+
+    def timed(call):
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return call(*a, **k)
+            finally:
+                spent[0] += time.perf_counter() - t0
+
+        return wrapper
+
+    inner.step_wait, inner.reset = timed(inner.step_wait), timed(inner.reset)
+    model = PPO("MlpPolicy", env, seed=args.seed, verbose=0, **args.hyperparameters)
+    model.learn(2048)  # numba and torch warm up
+    spent[0] = 0.0
+    t0 = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    wall = time.perf_counter() - t0
+    env.close()
+    return {"config": config, "task": task, "n_envs": args.n_envs, "steps": steps, "wall_s": wall, "env_s": spent[0],
+            "env_share_pct": 100.0 * spent[0] / wall, "steps_per_s": steps / wall}  # fmt: skip
 
 
 def bench_env(env_id: str = "pantogym/Pantograph-v1", *, episodes: int = 3, **kwargs) -> dict:

@@ -111,3 +111,13 @@ def test_a_residual_policy_saves_its_base_and_acts_on_top_of_it(tmp_path):
     # the action is the base's plus at most the residual's range
     gap = np.abs(policy(obs) - base(obs))
     assert np.all(gap <= policy.base.scale + 1e-6)
+
+
+def test_the_ppo_env_share_benchmark_times_the_env_inside_training(capsys):
+    # a benchmark, not a timed test: it must run and account for its time consistently
+    from pantogym.cli import main
+
+    assert main(["bench", "--ppo", "--ppo-steps", "2048", "--json"]) == 0
+    share = json.loads(capsys.readouterr().out)
+    assert share["n_envs"] == 8 and share["steps"] == 2048
+    assert 0.0 < share["env_s"] < share["wall_s"] and 0.0 < share["env_share_pct"] < 100.0
