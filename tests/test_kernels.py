@@ -187,3 +187,35 @@ def test_two_tracks_with_a_pantograph_each_run_as_each_track_alone(model, starts
         assert np.array_equal(force[p], alone[p][0][0])
         assert np.array_equal(head[p], alone[p][1][0])
     assert min(force[0].std(), force[1].std()) > 1.0  # both run on their wires
+
+
+@pytest.mark.parametrize("p", [1, 2, 3, 5, 7])
+@pytest.mark.parametrize("n", [11, 60])
+def test_banded_ldl_factors_and_solves_against_dense_algebra(p, n):
+    from pantogym.kernels.banded import _ldl_columns, band_ldl, band_ldl_solve
+
+    rng = np.random.default_rng(100 * p + n)
+    dense = np.zeros((n, n))
+    for k in range(1, p + 1):
+        off = rng.uniform(-1.0, 1.0, n - k)
+        dense += np.diag(off, k) + np.diag(off, -k)
+    dense += np.diag(2.0 * p + rng.uniform(0.5, 1.5, n))  # diagonally dominant: SPD
+    band = np.zeros((p + 1, n))
+    for k in range(p + 1):
+        band[k, : n - k] = np.diag(dense, -k)
+    factor, pivots = band.copy(), np.zeros(n)
+    assert band_ldl(factor, pivots)
+    unit_lower = np.eye(n)
+    for k in range(1, p + 1):
+        unit_lower += np.diag(factor[k, : n - k], -k)
+    np.testing.assert_allclose(unit_lower @ np.diag(1.0 / factor[0]) @ unit_lower.T, dense, rtol=0, atol=1e-12 * np.abs(dense).max())
+    rhs = rng.standard_normal(n)
+    out = np.zeros(n)
+    band_ldl_solve(factor, rhs, out)
+    np.testing.assert_allclose(out, np.linalg.solve(dense, rhs), rtol=1e-11, atol=1e-12)
+    general = band.copy()
+    assert _ldl_columns(general, np.zeros(n), 0, n)
+    np.testing.assert_array_equal(factor, general)  # the specialised bandwidth-5 loop is the general one, to the bit
+    indefinite = band.copy()
+    indefinite[0, n // 2] = -1.0
+    assert not band_ldl(indefinite, np.zeros(n))

@@ -15,9 +15,17 @@ from numba import njit
 def band_ldl(band: np.ndarray, d: np.ndarray) -> bool:
     """In-place LDL^T factor of an SPD banded matrix; False if it is not positive definite. ``d``
     (>= n) is scratch for the pivots."""
+    if band.shape[0] == 6 and band.shape[1] >= 11:
+        return _ldl_bandwidth_5(band, d)
+    return _ldl_columns(band, d, 0, band.shape[1])
+
+
+@njit(cache=True)
+def _ldl_columns(band, d, start, stop):
+    # Columns start..stop-1 of the factor, the ones before them done.
     p = band.shape[0] - 1
     n = band.shape[1]
-    for j in range(n):
+    for j in range(start, stop):
         s = band[0, j]
         for k in range(1, min(p, j) + 1):
             lval = band[k, j - k]
@@ -33,6 +41,45 @@ def band_ldl(band: np.ndarray, d: np.ndarray) -> bool:
                 s -= band[i + k, j - k] * band[k, j - k] * d[j - k]
             band[i, j] = s * inv
     return True
+
+
+@njit(cache=True)
+def _ldl_bandwidth_5(band, d):
+    # Half bandwidth 5 (the modal model's boundary DOFs on beams), as the bandwidth-5 solve: the
+    # first and last five columns through the general loops, the rest with the last five
+    # columns' factor entries and pivots in registers. Every sum runs in the general loops'
+    # order, so the factor is the same to the bit; the five row sums of a column are
+    # independent, which the general loops, through memory, leave unused.
+    n = band.shape[1]
+    if not _ldl_columns(band, d, 0, 5):
+        return False
+    # w{k}{m} = band[m, j - k], the factor column k before j; d{k} its pivot
+    w11, w12, w13, w14, w15 = band[1, 4], band[2, 4], band[3, 4], band[4, 4], band[5, 4]
+    w22, w23, w24, w25 = band[2, 3], band[3, 3], band[4, 3], band[5, 3]
+    w33, w34, w35 = band[3, 2], band[4, 2], band[5, 2]
+    w44, w45 = band[4, 1], band[5, 1]
+    w55 = band[5, 0]
+    d1, d2, d3, d4, d5 = d[4], d[3], d[2], d[1], d[0]
+    for j in range(5, n - 5):
+        s = band[0, j] - w11 * w11 * d1 - w22 * w22 * d2 - w33 * w33 * d3 - w44 * w44 * d4 - w55 * w55 * d5
+        if not s > 0.0:
+            return False
+        d[j] = s
+        inv = 1.0 / s
+        band[0, j] = inv
+        n1 = (band[1, j] - w12 * w11 * d1 - w23 * w22 * d2 - w34 * w33 * d3 - w45 * w44 * d4) * inv
+        n2 = (band[2, j] - w13 * w11 * d1 - w24 * w22 * d2 - w35 * w33 * d3) * inv
+        n3 = (band[3, j] - w14 * w11 * d1 - w25 * w22 * d2) * inv
+        n4 = (band[4, j] - w15 * w11 * d1) * inv
+        n5 = band[5, j] * inv
+        band[1, j], band[2, j], band[3, j], band[4, j], band[5, j] = n1, n2, n3, n4, n5
+        w55 = w45
+        w44, w45 = w34, w35
+        w33, w34, w35 = w23, w24, w25
+        w22, w23, w24, w25 = w12, w13, w14, w15
+        w11, w12, w13, w14, w15 = n1, n2, n3, n4, n5
+        d1, d2, d3, d4, d5 = s, d1, d2, d3, d4
+    return _ldl_columns(band, d, n - 5, n)
 
 
 @njit(cache=True)
