@@ -889,16 +889,17 @@ class RealtimeStepper:
 
     Per step, at most ``max_slack_iterations`` rounds find the slack droppers (the simulator's own
     bound is 200); a step that reaches it goes on with its last trial set and counts in
-    ``simulator.diagnostics["unconverged_steps"]``. The simulator's time history (``record``) is
-    not written while it is stepped from here.
+    ``simulator.diagnostics["unconverged_steps"]``. The simulator must keep no history
+    (``record=False``): the stepper does not write one, and :meth:`Simulator.result` would miss
+    its steps.
 
     Usage: write the commands into :attr:`actuator_force_n` (``(n_steps, n_pantographs)`` in N,
     one row per physics step), call :meth:`step`, read :attr:`contact_force_n`.
 
     Attributes:
         n_steps: physics steps per call (``control_period_s / dt_s``).
-        actuator_force_n: (n_steps, n_simulated_pantographs) commands of the next call, N (a
-            neighbouring train's columns stay 0: it is passive).
+        actuator_force_n: (n_steps, n_pantographs) commands of the next call, N (the own train's;
+            a neighbouring train is passive).
         contact_force_n: (n_simulated_pantographs,) contact force after the last call, N: the
             simulator's own array, updated in place.
         step_forces_n: (n_simulated_pantographs, n_steps) contact force at each physics step of
@@ -912,10 +913,13 @@ class RealtimeStepper:
             raise ValueError(f"control_period_s must be a whole multiple of the {simulator.dt_s} s physics step, got {control_period_s!r}")
         if isinstance(max_slack_iterations, bool) or not isinstance(max_slack_iterations, (int, np.integer)) or max_slack_iterations < 1:
             raise ValueError(f"max_slack_iterations must be an integer >= 1, got {max_slack_iterations!r}")
+        if simulator.record:
+            raise ValueError("the real-time step keeps no history: make the simulator with record=False")
         self.simulator = simulator
         self.n_steps = int(n_steps)
         n_p = simulator.n_simulated_pantographs
-        self.actuator_force_n = np.zeros((self.n_steps, n_p))
+        forces = np.zeros((self.n_steps, n_p))  # the kernel's: every simulated pantograph
+        self.actuator_force_n = forces[:, : simulator.n_pantographs]
         self.contact_force_n = simulator._force
         self.step_forces_n = np.zeros((n_p, self.n_steps))
         out = (self.step_forces_n, np.zeros((simulator._n_support_records, self.n_steps)), np.zeros((n_p, self.n_steps)))
@@ -926,7 +930,7 @@ class RealtimeStepper:
         params = (taut, droppers, geometry, supports, pantographs, loads, scalars, model)
         self._state = simulator._kernel_state
         steps_total = np.array([simulator.n_steps_total], dtype=np.int64)
-        listed = (self.actuator_force_n, self._state, params, simulator._kernel_work, out, simulator._diagnostics, steps_total)
+        listed = (forces, self._state, params, simulator._kernel_work, out, simulator._diagnostics, steps_total)
         self._copies = new_copy_list(listed)
         self._check(advance_realtime(0, self._copies))  # compiles (or loads) it; moves nothing
 

@@ -91,3 +91,15 @@ def test_realtime_errors_name_the_problem():
     sim.redraw(5)
     with pytest.raises(SimulationError, match="make a new real-time stepper"):
         stepper.step()
+
+
+def test_realtime_step_refuses_a_recording_simulator_and_keeps_the_other_train_passive():
+    with pytest.raises(ValueError, match="record=False"):
+        Simulator(**CASE).realtime()
+    sim = Simulator(**CASE, neighbour="headspan", record=False)
+    stepper = sim.realtime()
+    assert stepper.actuator_force_n.shape == (stepper.n_steps, 1)  # the own pantograph only
+    reference = Simulator(**CASE, neighbour="headspan", record=False)
+    for _ in range(50):
+        stepper.actuator_force_n.fill(40.0)
+        np.testing.assert_array_equal(stepper.step(), reference.step(40.0, stepper.n_steps))
