@@ -5,6 +5,7 @@ recurrence, a closed-form static state, the records' own energy and geometry).""
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -211,3 +212,12 @@ def test_cli_simulate_with_the_constraint_contact(capsys):
     assert main(["simulate", "--catenary", LINE, "--pantograph", LINE, "--speed", "320", "--contact", "constraint", "--json"]) == 0
     out = capsys.readouterr().out
     assert '"loss_pct"' in out and '"sigma"' in out
+
+
+def test_cli_contact_prints_the_convergence_table(capsys):
+    assert main(["contact"]) == 0
+    out = capsys.readouterr().out
+    assert "modal model" in out and out.count("penalty ") == 5 and "constraint  inf" in out
+    assert main(["contact", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["contact"] for r in rows] == ["penalty"] * 5 + ["constraint"] and rows[-1]["dt_s"] == 5e-4
