@@ -529,17 +529,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.realtime:
         return _bench_realtime(args)
     if args.ppo:
-        from .studies import bench_ppo_env_share
-
-        share = bench_ppo_env_share(args.ppo_steps)
-        if args.json:
-            print(json.dumps(share, indent=2))
-        else:
-            print(
-                f"PPO ({share['config']} on {share['task']}, {share['n_envs']} copies): {share['steps']} steps in {share['wall_s']:.1f} s "
-                f"({share['steps_per_s']:.0f} steps/s), {share['env_s']:.1f} s of it in the env: {share['env_share_pct']:.1f} %"
-            )
-        return 0
+        return _bench_ppo(args)
     if args.env:
         return _bench_envs(args)
     from .simulator import DEFAULT_DT_S
@@ -598,6 +588,20 @@ def _bench_realtime(args: argparse.Namespace) -> int:
         f"{result['calls']} calls, {result['case']}"
     )
     print(_table(headers, table))
+    return 0
+
+
+def _bench_ppo(args: argparse.Namespace) -> int:
+    from .studies import bench_ppo_env_share
+
+    share = bench_ppo_env_share(args.ppo_steps)
+    if args.json:
+        print(json.dumps(share, indent=2))
+        return 0
+    print(
+        f"PPO ({share['config']} on {share['task']}, {share['n_envs']} copies): {share['steps']} steps in {share['wall_s']:.1f} s "
+        f"({share['steps_per_s']:.0f} steps/s), {share['env_s']:.1f} s of it in the env: {share['env_share_pct']:.1f} %"
+    )
     return 0
 
 

@@ -16,7 +16,9 @@ import numpy as np
 
 from .config import PantographConfig, load_pantograph
 
-__all__ = ["PantographModel", "build_pantograph_model"]
+__all__ = ["PantographModel", "build_pantograph_model", "CONTACTS"]
+
+CONTACTS = ("penalty", "constraint")  # the contact formulations (docs/contact.md)
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,8 +83,8 @@ def build_pantograph_model(
     """Matrices of the pantograph chain and its uplift force at ``speed_kmh``; the actuator acts on
     the mass the config names (``actuator_on="frame"``) or on the head (``"head"``); ``contact``:
     ``"penalty"`` (the config's contact spring) or ``"constraint"`` (an infinitely stiff one)."""
-    if contact not in ("penalty", "constraint"):
-        raise ValueError(f"contact must be 'penalty' or 'constraint', got {contact!r}")
+    if contact not in CONTACTS:
+        raise ValueError(f"contact must be one of {CONTACTS}, got {contact!r}")
     config = load_pantograph(pantograph)
     n_m = len(config.masses)
     mass = np.diag([m.mass_kg for m in config.masses])

@@ -61,12 +61,11 @@ from .kernels.control import advance_realtime, new_copy_list
 from .kernels.exact import advance_exact
 from .kernels.modal import advance_modal
 from .metrics import contact_statistics
-from .pantograph import PantographModel, build_pantograph_model
+from .pantograph import CONTACTS, PantographModel, build_pantograph_model
 
 __all__ = ["Simulator", "SimulationResult", "RealtimeStepper", "simulate", "DEFAULT_DT_S", "default_dt_s", "SimulationError"]
 
 MODELS = ("modal", "exact")
-CONTACTS = ("penalty", "constraint")
 # The constraint contact's default Newmark damping [A]: gamma = 0.6, a spectral radius at infinite
 # frequency of (1 - alpha_N) / (1 + alpha_N) = 0.82 (tests/test_contact.py checks the formula); a
 # constraint's step-to-step force error then shrinks by that factor a step instead of growing
