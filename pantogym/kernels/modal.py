@@ -21,6 +21,7 @@ leading wire axis; the boundary DOFs of every wire come first, then the modes of
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from .banded import band_ldl_solve_many, band_symmetric_matvec2
@@ -53,18 +54,25 @@ def _modes_pass(
     band_symmetric_matvec2(mass_band, q1[:n_b], damping_band, q2[:n_b], base_b)
     for i in range(n_b):
         y_b[i] = q1[i] + alpha * q2[i]
+    # Unsigned indices: numba wraps a negative signed index around, a test and an add per access
+    # that LLVM keeps for indices read from arrays (the segment's DOFs and mode range); unsigned,
+    # the inner loop is 40 instructions instead of 85, the same arithmetic. (uint64 with int64 is
+    # float64 in numba, so every index here is uint64.)
+    n_b_u = np.uint64(n_b)
     for k in range(segment_dof.shape[0]):
-        d0, d1, d2, d3 = segment_dof[k, 0], segment_dof[k, 1], segment_dof[k, 2], segment_dof[k, 3]
         # a string's segment couples to two boundary DOFs, a beam's to four (slots 2, 3: rotations);
         # the branch is the same for the whole inner loop, which LLVM compiles twice
-        four = d2 >= 0
+        four = segment_dof[k, 2] >= 0
+        d0, d1 = np.uint64(segment_dof[k, 0]), np.uint64(segment_dof[k, 1])
+        d2 = d3 = d0
         u0, u1, y0, y1 = u[d0], u[d1], y_b[d0], y_b[d1]
         u2 = u3 = y2 = y3 = 0.0
         if four:
+            d2, d3 = np.uint64(segment_dof[k, 2]), np.uint64(segment_dof[k, 3])
             u2, u3, y2, y3 = u[d2], u[d3], y_b[d2], y_b[d3]
         w0 = w1 = w2 = w3 = 0.0
-        for j in range(segment_start[k], segment_start[k + 1]):
-            i = n_b + j
+        for j in range(np.uint64(segment_start[k]), np.uint64(segment_start[k + 1])):
+            i = n_b_u + j
             m0, m1 = mode_mass[0, j], mode_mass[1, j]
             coupled_u = m0 * u0 + m1 * u1
             coupled_y = m0 * y0 + m1 * y1
