@@ -201,8 +201,8 @@ def add_slack_forces(rhs, trial, dropper_c, dropper_m, dropper_k, dropper_t0, be
     """Slack droppers release their static tension and drop out of the damping term of the RHS."""
     for d in range(trial.shape[0]):
         if trial[d]:
-            c = dropper_c[d]
-            m = dropper_m[d]
+            c = np.uint64(dropper_c[d])  # unsigned: no negative-index wraparound (see modal._modes_pass)
+            m = np.uint64(dropper_m[d])
             f = dropper_t0[d] - beta_r * dropper_k[d] * (q2[m] - q2[c])
             rhs[m] += f
             rhs[c] -= f
@@ -218,8 +218,8 @@ def check_droppers(u_new, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiff
     """
     first_changed = -1
     for d in range(trial.shape[0]):
-        c = dropper_c[d]
-        m = dropper_m[d]
+        c = np.uint64(dropper_c[d])  # unsigned: no negative-index wraparound (see modal._modes_pass)
+        m = np.uint64(dropper_m[d])
         tension = dropper_t0[d] + dropper_k[d] * (stiffness_factor * (u_new[m] - u_new[c]) - beta_r * (q2[m] - q2[c]))
         new_slack[d] = tension < 0.0
         if new_slack[d] != trial[d] and first_changed < 0:
@@ -352,11 +352,12 @@ def add_wire_loads(rhs_b, rhs_q, n_b, t, load_dt, series, rows, cols, values, zo
         zone_load[c] = (1.0 - frac) * series[j, c] + frac * series[j + 1, c]
     i = 0
     n = rows.shape[0]
+    # unsigned indices: no negative-index wraparound per access (see modal._modes_pass)
     while i < n and rows[i] < n_b:
-        rhs_b[rows[i]] += values[i] * zone_load[cols[i]]
+        rhs_b[np.uint64(rows[i])] += values[i] * zone_load[np.uint64(cols[i])]
         i += 1
     while i < n:
-        rhs_q[rows[i] - n_b] += values[i] * zone_load[cols[i]]
+        rhs_q[np.uint64(rows[i] - n_b)] += values[i] * zone_load[np.uint64(cols[i])]
         i += 1
 
 
