@@ -87,7 +87,7 @@ class StepReport(NamedTuple):
     def info(self, i: int) -> dict[str, Any]:
         """The single environment's ``info`` of copy ``i`` (without the end-of-episode statistics)."""
         return {
-            **{key: float(t) for key, t in zip(REWARD_TERMS, self.reward_terms[i])},
+            **dict(zip(REWARD_TERMS, self.reward_terms[i].tolist())),
             "contact_force_n": self.contact_force_n[i].copy(),
             "actuator_force_n": self.actuator_force_n[i].copy(),
         }
@@ -198,6 +198,9 @@ class ControlBatch:
             else:
                 control.append_copy(self._copies, copy)
         self._status = np.zeros(self.n_copies, dtype=np.int64)
+        self._all_active = np.ones(self.n_copies, dtype=np.bool_)
+        self._all_active.flags.writeable = False
+        self._n_simulated = n_all
 
     def _copy_tuple(self, i: int) -> tuple:
         """Copy ``i``'s tuple for the kernel, from its simulator's current arrays (and keep the
@@ -259,30 +262,35 @@ class ControlBatch:
     def step(self, actions: np.ndarray, noise_n: np.ndarray, *, threads: bool, active: np.ndarray | None = None) -> StepReport:
         """One control period for every copy (or those where ``active``): ``actions`` (n, n_c)
         clipped fractions of the force limit, ``noise_n`` (n, n_p). Rows of inactive copies are zeros."""
-        active = np.ones(self.n_copies, dtype=np.bool_) if active is None else active
-        steps_left = np.array([s.steps_left for s in self.simulators])
-        for i in np.flatnonzero(active & (steps_left < self.substeps)):
-            raise SimulationError(f"copy {i} reached the end of its pass; reset it before stepping")
+        # Few numpy calls on these small arrays: each costs microseconds, as much as the Python
+        # around a single copy's physics can afford (docs/performance.md).
+        all_active = active is None
+        active = self._all_active if all_active else active
+        steps_left = np.fromiter([s.steps_left for s in self.simulators], np.int64, self.n_copies)
+        short = active & (steps_left < self.substeps)
+        if short.any():
+            raise SimulationError(f"copy {int(np.argmax(short))} reached the end of its pass; reset it before stepping")
         obs = np.zeros((self.n_copies, self.observation_size), dtype=np.float32)
         terms = np.zeros((self.n_copies, 4))
-        forces = np.zeros((self.n_copies, 2, self.simulators[0].n_simulated_pantographs))
+        forces = np.zeros((self.n_copies, 2, self._n_simulated))
         self._status[:] = STATUS_OK
         threads = threads and self.n_copies > 1  # one copy: no thread launch
         control.control_step(threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, forces, self._status)
-        bad = np.flatnonzero(self._status != STATUS_OK)
-        if len(bad):
-            i = int(bad[0])
+        if self._status.any():  # STATUS_OK is 0
+            i = int(np.flatnonzero(self._status)[0])
             what = "a non-finite state" if self._status[i] == STATUS_NOT_FINITE else "a system that is not positive definite"
             raise SimulationError(f"copy {i}: the simulation reached {what} at t = {self.simulators[i].time_s:.4f} s")
         terminated = active & (terms[:, 3] > 0.0)
-        steps_left = steps_left - self.substeps * active  # the kernel moved the active copies on
+        steps_left -= self.substeps * active  # the kernel moved the active copies on
         truncated = active & (steps_left < self.substeps) & ~terminated
         step_reward = terms[:, 0] + terms[:, 1] + terms[:, 2]
         terms[:, 3] = 0.0  # the kernel's failure flag becomes the termination term
         if self.charge_termination and terminated.any():  # the control steps the pass still had, each at the charge
             charge = termination_charge_per_step(step_reward, self.loss_weight, self.effort_weight) * (steps_left // self.substeps)
             terms[terminated, 3] = charge[terminated]
-        reward = np.where(active, step_reward + terms[:, 3], 0.0)
+        reward = step_reward + terms[:, 3]
+        if not all_active:
+            reward = np.where(active, reward, 0.0)
         own = slice(self.n_pantographs)
         return StepReport(obs, reward, terms, terminated, truncated, forces[:, 0, own], forces[:, 1, own])
 

@@ -42,9 +42,9 @@ def check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
         actions = actions.reshape(-1) if actions.size == int(np.prod(shape)) and len(shape) == 1 else actions
         if actions.shape != shape:
             raise ValueError(f"action must have shape {shape}, got {actions.shape}")
-    if not np.all(np.isfinite(actions)):
+    if not np.isfinite(actions).all():
         raise ValueError(f"action must be finite, got {actions.tolist()}")
-    return np.clip(actions, -1.0, 1.0)
+    return actions.clip(-1.0, 1.0, out=actions)  # astype made the copy
 
 
 class PantographEnv(gym.Env):
