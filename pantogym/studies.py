@@ -13,7 +13,13 @@ import statistics as pystats
 import time
 from dataclasses import dataclass
 
+from numba import njit
+
 from .config import load_catenary, load_neighbour, load_pantograph
+from .kernels.banded import band_symmetric_matvec2
+from .kernels.common import newmark_coefficients
+from .kernels.intrinsics import fma
+from .kernels.modal import _modes_pass, modes_pass_lockstep
 from .metrics import STATISTIC_KEYS, lowpass, section_mask
 from .simulator import CONSTRAINT_NUMERICAL_DAMPING, DEFAULT_DT_S, Simulator, default_dt_s, simulate
 
@@ -282,6 +288,105 @@ def bench_realtime(
             "unconverged_steps": unconverged,
         }
     return result
+
+
+@njit
+def _passes_one_by_one(
+    passes, alpha, gamma, c1, c2, a2, a3, a4, a5, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof,
+    mode_mass, u, q1, q2, y_b, base_b, r_q,
+):  # fmt: skip
+    """``passes`` advancing mode passes of each copy (row c of every array), one copy after another."""
+    for _ in range(passes):
+        for c in range(u.shape[0]):
+            _modes_pass(
+                True, u[c], q1[c], q2[c], alpha, gamma, c1, c2, a2, a3, a4, a5, mass_band, damping_band, mode_damping, mode_inverse_d,
+                segment_start, segment_dof, mode_mass, y_b[c], base_b[c], r_q[c],
+            )  # fmt: skip
+
+
+@njit
+def _passes_lockstep(
+    passes, alpha, gamma, c1, c2, a2, a3, a4, a5, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof,
+    mode_mass, u_b, q1_b, q2_b, base_scratch, lock_u_b, lock_y_b, lock_base_b, u_q, q1_q, q2_q, r_q, sums,
+):  # fmt: skip
+    """The same passes in lockstep: per copy its boundary matvec and y_b (copy c's rows of u_b,
+    q1_b, q2_b, as a copy's own step leaves them), gathered into the copy-innermost columns, then
+    one lockstep pass, and the boundary right-hand side handed back to each copy's own row."""
+    n_copies, n_b = u_b.shape
+    for _ in range(passes):
+        for c in range(n_copies):
+            band_symmetric_matvec2(mass_band, q1_b[c], damping_band, q2_b[c], base_scratch[c], True)
+            for i in range(n_b):
+                lock_u_b[i, c] = u_b[c, i]
+                lock_y_b[i, c] = fma(alpha, q2_b[c, i], q1_b[c, i])
+                lock_base_b[i, c] = base_scratch[c, i]
+        modes_pass_lockstep(
+            alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, lock_u_b, lock_y_b,
+            lock_base_b, u_q, q1_q, q2_q, r_q, sums,
+        )  # fmt: skip
+        for c in range(n_copies):
+            for i in range(n_b):
+                base_scratch[c, i] = lock_base_b[i, c]
+
+
+def bench_lockstep(
+    n_copies: tuple[int, ...] = (1, 8, 16, 32, 48, 64, 128),
+    catenary: str = "benchmark-2015",
+    pantograph: str = "benchmark-2015",
+    speed_kmh: float = 320.0,
+    *,
+    repeats: int = 7,
+    passes: int = 20,
+) -> list[dict]:
+    """The advancing mode pass, the largest phase of a modal step, per copy on one core: N copies one
+    after another (``kernels.modal._modes_pass`` on each copy's own arrays, as the vector env steps
+    them today) against N copies in lockstep, the copy axis innermost
+    (``kernels.modal.modes_pass_lockstep``), with the boundary matvec of each copy and the gathers
+    into and out of the lockstep layout that an integration would make at every step.
+
+    Every copy starts from the state of one simulator stepped 200 steps on the ideal line (each its
+    own arrays); each timed run restores it and makes ``passes`` passes in a compiled loop (the
+    boundary DOFs held, so the state stays finite). Returns per N the microseconds per copy and pass
+    (min/median/max over ``repeats`` runs, after one warm-up run) of both, and their ratio of medians.
+    """
+    import numpy as np
+
+    sim = Simulator(catenary, pantograph, speed_kmh, record=False)
+    sim.step(0.0, 200)
+    state, params, work, _, _ = sim.kernel_arrays()
+    model = params[-1][:7]
+    mode_damping = model[2]
+    n_q = mode_damping.shape[0]
+    n_b = state[0].shape[0] - n_q
+    a0, a1, a2, a3, a4, a5, c1, c2 = newmark_coefficients(sim.dt_s, sim.newmark_gamma)
+    alpha = float(params[6][1])  # the Rayleigh alpha (scalars[1])
+    coefficients = (alpha, a0 + a1 * alpha, c1, c2, a2, a3, a4, a5)
+    out = []
+    for n in n_copies:
+        u, q1, q2 = (np.repeat(a[None, :], n, axis=0) for a in state[:3])
+        r_q = np.repeat(work[0][3:4, :n_q], n, axis=0)
+        one_by_one = (u, q1, q2, np.zeros((n, n_b)), np.zeros((n, n_b)), r_q)
+        boundary = (u[:, :n_b].copy(), q1[:, :n_b].copy(), q2[:, :n_b].copy(), np.zeros((n, n_b)))
+        lock = (
+            np.zeros((n_b, n)), np.zeros((n_b, n)), np.zeros((n_b, n)),
+            *(np.ascontiguousarray(a[:, n_b:].T) for a in (u, q1, q2)), np.ascontiguousarray(r_q.T), np.zeros((4, n)),
+        )  # fmt: skip
+        starts = [a.copy() for a in (*one_by_one, *lock)]
+        times_one, times_lock = [], []
+        for _ in range(repeats + 1):
+            for a, a_start in zip((*one_by_one, *lock), starts):
+                a[...] = a_start
+            t = time.perf_counter()
+            _passes_one_by_one(passes, *coefficients, *model, *one_by_one)
+            times_one.append((time.perf_counter() - t) / (passes * n) * 1e6)
+            t = time.perf_counter()
+            _passes_lockstep(passes, *coefficients, *model, *boundary, *lock)
+            times_lock.append((time.perf_counter() - t) / (passes * n) * 1e6)
+        if not all(np.isfinite(a).all() for a in (*one_by_one, *lock)):
+            raise RuntimeError(f"bench_lockstep: the state left the finite range at N = {n}")
+        one, batched = _min_median_max(times_one[1:]), _min_median_max(times_lock[1:])
+        out.append({"n_copies": n, "one_by_one_us": one, "lockstep_us": batched, "ratio": one["median"] / batched["median"]})
+    return out
 
 
 def bench_ppo_env_share(steps: int = 20_480, *, config: str = "ppo", task: str = "default", seed: int = 0) -> dict:

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .intrinsics import fma
+
 
 @njit(cache=True)
 def band_ldl(band: np.ndarray, d: np.ndarray) -> bool:
@@ -186,21 +188,23 @@ def band_ldl_solve(factor: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> None
 
 
 @njit(cache=True)
-def band_symmetric_matvec2(a: np.ndarray, x: np.ndarray, b: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
+def band_symmetric_matvec2(a: np.ndarray, x: np.ndarray, b: np.ndarray, y: np.ndarray, out: np.ndarray, fused: bool = False) -> None:
     """out = A x + B y for symmetric banded A and B of the same bandwidth (no aliasing of out).
 
     One streaming pass per diagonal: loops without carried dependences, which LLVM vectorises.
+    ``fused``: each entry's a x + b y as fma(a, x, b y), one rounding fewer: the modal kernel's form
+    (its results were computed so), the exact kernel's rounds both products.
     """
     p = a.shape[0] - 1
     n = a.shape[1]
     a0 = a[0]
     b0 = b[0]
     for i in range(n):
-        out[i] = a0[i] * x[i] + b0[i] * y[i]
+        out[i] = fma(a0[i], x[i], b0[i] * y[i]) if fused else a0[i] * x[i] + b0[i] * y[i]
     for k in range(1, p + 1):
         ak = a[k]
         bk = b[k]
         for j in range(n - k):
-            out[j] += ak[j] * x[j + k] + bk[j] * y[j + k]
+            out[j] += fma(ak[j], x[j + k], bk[j] * y[j + k]) if fused else ak[j] * x[j + k] + bk[j] * y[j + k]
         for j in range(n - k):
-            out[j + k] += ak[j] * x[j] + bk[j] * y[j]
+            out[j + k] += fma(ak[j], x[j], bk[j] * y[j]) if fused else ak[j] * x[j] + bk[j] * y[j]

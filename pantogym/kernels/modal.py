@@ -26,14 +26,11 @@ from numba import njit
 
 from .banded import band_ldl_solve_many, band_symmetric_matvec2
 from .common import advance_steps, newmark_advance
-
-# Fused multiply-adds in the loop over the modes (about 8 % of a step's time). Not 'reassoc': the
-# order of the sums would then depend on vectorisation. Not 'nnan'/'ninf': NaN checks must work.
-STREAMING_FASTMATH = {"contract"}
+from .intrinsics import fma
 
 
 # forceinline: inlined into _advance_catenary, which then calls nothing (see the docstring of .common)
-@njit(cache=True, fastmath=STREAMING_FASTMATH, forceinline=True)
+@njit(cache=True, forceinline=True)
 def _modes_pass(
     advance, u, q1, q2, alpha, gamma, c1, c2, a2, a3, a4, a5, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start,
     segment_dof,
@@ -48,12 +45,17 @@ def _modes_pass(
     from the boundary rows: r_q (mode rows) and base_b = r_b - gamma M_bq D^-1 r_q. Mode j's row is
     q1_j + (alpha + beta lambda_j) q2_j + m_j^T (q1_b + alpha q2_b); its column adds
     m_j (q1_j + alpha q2_j) to the boundary rows.
+
+    The fused multiply-adds are written out (:func:`.intrinsics.fma`, and the boundary matvec's; they save about 8 % of a step):
+    left to LLVM's contraction, which products it fuses depends on the compiled form, and the
+    copies of :func:`modes_pass_lockstep` would round otherwise than one copy alone. These are the
+    ones LLVM's contraction had chosen here, so the results stayed the same to the bit.
     """
     n_b = base_b.shape[0]
     plain = a3 == 1.0 and a4 == 1.0 and a5 == 0.0
-    band_symmetric_matvec2(mass_band, q1[:n_b], damping_band, q2[:n_b], base_b)
+    band_symmetric_matvec2(mass_band, q1[:n_b], damping_band, q2[:n_b], base_b, True)
     for i in range(n_b):
-        y_b[i] = q1[i] + alpha * q2[i]
+        y_b[i] = fma(alpha, q2[i], q1[i])
     # Unsigned indices: numba wraps a negative signed index around, a test and an add per access
     # that LLVM keeps for indices read from arrays (the segment's DOFs and mode range); unsigned,
     # the inner loop is 40 instructions instead of 85, the same arithmetic. (uint64 with int64 is
@@ -74,41 +76,115 @@ def _modes_pass(
         for j in range(np.uint64(segment_start[k]), np.uint64(segment_start[k + 1])):
             i = n_b_u + j
             m0, m1 = mode_mass[0, j], mode_mass[1, j]
-            coupled_u = m0 * u0 + m1 * u1
-            coupled_y = m0 * y0 + m1 * y1
+            coupled_u = fma(m0, u0, m1 * u1)
+            coupled_y = fma(m0, y0, m1 * y1)
             if four:
                 m2, m3 = mode_mass[2, j], mode_mass[3, j]
-                coupled_u += m2 * u2 + m3 * u3
-                coupled_y += m2 * y2 + m3 * y3
+                coupled_u += fma(m2, u2, m3 * u3)
+                coupled_y += fma(m2, y2, m3 * y3)
             inverse_d = mode_inverse_d[j]
             # locals, not re-reads: after a store the arrays may alias, which would serialise the loop
             q1_j = q1[i]
             q2_j = q2[i]
             if advance:
-                x = (r_q[j] - gamma * coupled_u) * inverse_d
+                x = fma(-gamma, coupled_u, r_q[j]) * inverse_d
                 if plain:  # average acceleration: two multiply-adds fewer, about 3 % of a step
-                    q1_j = c1 * x - a2 * q2_j - q1_j
-                    q2_j = c2 * x - q2_j
+                    q1_j = fma(c1, x, -(a2 * q2_j)) - q1_j
+                    q2_j = fma(c2, x, -q2_j)
                 else:
                     q1_old = q1_j
-                    q1_j = c1 * x - a2 * q2_j - a3 * q1_old
-                    q2_j = c2 * x - a4 * q2_j - a5 * q1_old
+                    q1_j = fma(c1, x, -(a2 * q2_j)) - a3 * q1_old
+                    q2_j = fma(-a5, q1_old, fma(c2, x, -(a4 * q2_j)))
                 q1[i] = q1_j
                 q2[i] = q2_j
                 u[i] = x
-            s = q1_j + mode_damping[j] * q2_j + coupled_y
+            s = fma(mode_damping[j], q2_j, q1_j) + coupled_y
             r_q[j] = s
-            w = q1_j + alpha * q2_j - gamma * s * inverse_d
-            w0 += m0 * w
-            w1 += m1 * w
+            w = fma(-(gamma * s), inverse_d, fma(alpha, q2_j, q1_j))
+            w0 = fma(m0, w, w0)
+            w1 = fma(m1, w, w1)
             if four:
-                w2 += mode_mass[2, j] * w
-                w3 += mode_mass[3, j] * w
+                w2 = fma(mode_mass[2, j], w, w2)
+                w3 = fma(mode_mass[3, j], w, w3)
         base_b[d0] += w0
         base_b[d1] += w1
         if four:
             base_b[d2] += w2
             base_b[d3] += w3
+
+
+@njit(cache=True)
+def modes_pass_lockstep(
+    alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, u_b, y_b, base_b, u_q, q1_q,
+    q2_q, r_q, sums,
+):  # fmt: skip
+    """The advancing mode pass of :func:`_modes_pass` for N copies of one model in lockstep, the
+    copy axis innermost (issue 16's batch kernel, its dominant phase; not wired into the
+    environments yet).
+
+    Per copy c (column c of every array): the boundary DOFs at the new time ``u_b`` (n_b, N), y_b =
+    q1_b + alpha q2_b (n_b, N), ``base_b`` (n_b, N) holding M q1_b + C q2_b on entry and the next
+    step's boundary right-hand side on return; the modes' ``u_q``, ``q1_q``, ``q2_q`` and rows
+    ``r_q`` (n_q, N), moved on in place; ``sums`` (4, N) scratch. Every copy's arithmetic is
+    _modes_pass's, the same operations and fused multiply-adds in the same order, so a copy's result
+    is the same to the bit, vectorised or not (tests/test_lockstep.py). Each mode's coefficients
+    are read once for all N copies, and the loop over the copies vectorises; LLVM guards it with
+    run-time alias checks, which pay from about 48 copies on (docs/performance.md).
+    """
+    n_copies = np.uint64(u_b.shape[1])
+    plain = a3 == 1.0 and a4 == 1.0 and a5 == 0.0
+    for k in range(segment_dof.shape[0]):
+        four = segment_dof[k, 2] >= 0
+        d0, d1 = np.uint64(segment_dof[k, 0]), np.uint64(segment_dof[k, 1])
+        d2 = d3 = d0
+        if four:
+            d2, d3 = np.uint64(segment_dof[k, 2]), np.uint64(segment_dof[k, 3])
+        for c in range(n_copies):
+            sums[0, c] = 0.0
+            sums[1, c] = 0.0
+            sums[2, c] = 0.0
+            sums[3, c] = 0.0
+        for j in range(np.uint64(segment_start[k]), np.uint64(segment_start[k + 1])):
+            m0, m1, m2, m3 = mode_mass[0, j], mode_mass[1, j], 0.0, 0.0
+            if four:
+                m2, m3 = mode_mass[2, j], mode_mass[3, j]
+            inverse_d, damping = mode_inverse_d[j], mode_damping[j]
+            for c in range(n_copies):
+                coupled_u = fma(m0, u_b[d0, c], m1 * u_b[d1, c])
+                coupled_y = fma(m0, y_b[d0, c], m1 * y_b[d1, c])
+                if four:
+                    coupled_u += fma(m2, u_b[d2, c], m3 * u_b[d3, c])
+                    coupled_y += fma(m2, y_b[d2, c], m3 * y_b[d3, c])
+                q1_j = q1_q[j, c]
+                q2_j = q2_q[j, c]
+                x = fma(-gamma, coupled_u, r_q[j, c]) * inverse_d
+                if plain:
+                    q1_j = fma(c1, x, -(a2 * q2_j)) - q1_j
+                    q2_j = fma(c2, x, -q2_j)
+                else:
+                    q1_old = q1_j
+                    q1_j = fma(c1, x, -(a2 * q2_j)) - a3 * q1_old
+                    q2_j = fma(-a5, q1_old, fma(c2, x, -(a4 * q2_j)))
+                q1_q[j, c] = q1_j
+                q2_q[j, c] = q2_j
+                u_q[j, c] = x
+                s = fma(damping, q2_j, q1_j) + coupled_y
+                r_q[j, c] = s
+                w = fma(-(gamma * s), inverse_d, fma(alpha, q2_j, q1_j))
+                sums[0, c] = fma(m0, w, sums[0, c])
+                sums[1, c] = fma(m1, w, sums[1, c])
+                if four:
+                    sums[2, c] = fma(m2, w, sums[2, c])
+                    sums[3, c] = fma(m3, w, sums[3, c])
+        for c in range(n_copies):
+            base_b[d0, c] += sums[0, c]
+        for c in range(n_copies):
+            base_b[d1, c] += sums[1, c]
+        if four:
+            for c in range(n_copies):
+                base_b[d2, c] += sums[2, c]
+            for c in range(n_copies):
+                base_b[d3, c] += sums[3, c]
 
 
 @njit(cache=True)
