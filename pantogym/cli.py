@@ -530,6 +530,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return _bench_realtime(args)
     if args.ppo:
         return _bench_ppo(args)
+    if args.lockstep:
+        return _bench_lockstep(args)
     if args.env:
         return _bench_envs(args)
     from .simulator import DEFAULT_DT_S
@@ -602,6 +604,25 @@ def _bench_ppo(args: argparse.Namespace) -> int:
         f"PPO ({share['config']} on {share['task']}, {share['n_envs']} copies): {share['steps']} steps in {share['wall_s']:.1f} s "
         f"({share['steps_per_s']:.0f} steps/s), {share['env_s']:.1f} s of it in the env: {share['env_share_pct']:.1f} %"
     )
+    return 0
+
+
+def _bench_lockstep(args: argparse.Namespace) -> int:
+    from .studies import bench_lockstep
+
+    rows = bench_lockstep(tuple(args.num_envs) if args.num_envs else (1, 8, 16, 32, 48, 64, 128), repeats=args.repeats)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    headers = ["copies", "one after another (us/copy) min/med/max", "lockstep (us/copy) min/med/max", "one after another / lockstep"]
+    table = [
+        [str(r["n_copies"])]
+        + ["{min:.2f} / {median:.2f} / {max:.2f}".format(**r[k]) for k in ("one_by_one_us", "lockstep_us")]
+        + [f"{r['ratio']:.2f}"]
+        for r in rows
+    ]
+    print("the advancing mode pass of the default case per copy, one core (boundary matvecs and the lockstep's gathers included)")
+    print(_table(headers, table))
     return 0
 
 
@@ -876,11 +897,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--soak", action="store_true", help="soak the native vector env instead: memory growth over many autoreset episodes")
     p.add_argument("--realtime", action="store_true", help="latency of one 5 ms control step instead: Simulator.step, the real-time step")
     p.add_argument("--calls", type=int, default=100_000, help="timed calls per path with --realtime (default 100 000)")
+    p.add_argument(
+        "--lockstep", action="store_true", help="the mode pass per copy instead: one copy after another against N in lockstep (--num-envs)"
+    )
     p.add_argument("--ppo", action="store_true", help="the share of PPO's training wall time spent in the env instead (rl extra)")
     p.add_argument("--ppo-steps", type=int, default=20_480, help="timed PPO steps with --ppo (default 20 480)")
     p.add_argument("--episodes", type=int, default=50, help="episodes per copy with --soak")
     p.add_argument("--no-trace", action="store_true", help="--soak without tracemalloc: RSS only, at full speed")
-    p.add_argument("--num-envs", type=int, nargs="+", default=None, help="copies of the native vector env (--env: 1 8 64, --soak: 8)")
+    p.add_argument(
+        "--num-envs",
+        type=int,
+        nargs="+",
+        default=None,
+        help="copies of the native vector env (--env: 1 8 64, --soak: 8), or in lockstep (--lockstep: 1 8 16 32 48 64 128)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_bench)
     return parser

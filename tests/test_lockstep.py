@@ -3,6 +3,8 @@ innermost, each copy's result the same to the bit as the one-copy pass the simul
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from numba import njit
@@ -83,3 +85,15 @@ def test_lockstep_pass_is_the_one_copy_pass_bit_for_bit(catenary, numerical_damp
         ]:  # fmt: skip
             assert np.array_equal(got, want), f"copy {i}: {name} differs, at most {np.max(np.abs(got - want)):.3e}"
     assert np.isfinite(lock_r_q).all() and np.abs(lock_q[0]).max() > 0.0  # the pass moved a live state
+
+
+def test_bench_lockstep_prints_both_paths_per_copy(capsys):
+    from pantogym.cli import main
+
+    assert main(["bench", "--lockstep", "--num-envs", "1", "3", "--repeats", "1", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["n_copies"] for r in rows] == [1, 3]
+    for r in rows:
+        for path in ("one_by_one_us", "lockstep_us"):
+            assert 0.0 < r[path]["min"] <= r[path]["median"] <= r[path]["max"]
+        assert r["ratio"] == pytest.approx(r["one_by_one_us"]["median"] / r["lockstep_us"]["median"])
