@@ -50,7 +50,7 @@ def _copies(sim: Simulator, n: int, seed: int) -> list[tuple[np.ndarray, ...]]:
 
 @pytest.mark.parametrize("catenary", ["benchmark-2015", "en50318-2002"])  # beams (four boundary DOFs a segment), strings (two)
 @pytest.mark.parametrize("numerical_damping", [0.0, 0.1])  # average acceleration's branch, the general Newmark update
-@pytest.mark.parametrize("n_copies", [3, 50])  # below and above the run-time alias checks' threshold of the vector loop
+@pytest.mark.parametrize("n_copies", [3, 130])  # scalar only; the vector loop (from about 64 copies, 4 wide) and its remainder
 def test_lockstep_pass_is_the_one_copy_pass_bit_for_bit(catenary, numerical_damping, n_copies):
     sim = Simulator(catenary, catenary, 300.0, record=False)
     _, params, _, _, _ = sim.kernel_arrays()
