@@ -46,10 +46,11 @@ def _modes_pass(
     q1_j + (alpha + beta lambda_j) q2_j + m_j^T (q1_b + alpha q2_b); its column adds
     m_j (q1_j + alpha q2_j) to the boundary rows.
 
-    The fused multiply-adds are written out (:func:`.intrinsics.fma`, and the boundary matvec's; they save about 8 % of a step):
-    left to LLVM's contraction, which products it fuses depends on the compiled form, and the
-    copies of :func:`modes_pass_lockstep` would round otherwise than one copy alone. These are the
-    ones LLVM's contraction had chosen here, so the results stayed the same to the bit.
+    The fused multiply-adds (here and in the boundary matvec) are written out with
+    :func:`.intrinsics.fma`. Left to LLVM's contraction, which products it fuses depends on the
+    compiled form, and the copies of :func:`modes_pass_lockstep` would round otherwise than one
+    copy alone. These are the products the contraction had fused in the simulator's kernel, so the
+    results stayed the same to the bit.
     """
     n_b = base_b.shape[0]
     plain = a3 == 1.0 and a4 == 1.0 and a5 == 0.0
@@ -129,7 +130,7 @@ def modes_pass_lockstep(
     _modes_pass's, the same operations and fused multiply-adds in the same order, so a copy's result
     is the same to the bit, vectorised or not (tests/test_lockstep.py). Each mode's coefficients
     are read once for all N copies, and the loop over the copies vectorises; LLVM guards it with
-    run-time alias checks, which pay from about 48 copies on (docs/performance.md).
+    run-time alias checks, which pay from about 64 copies on (docs/performance.md).
     """
     n_copies = np.uint64(u_b.shape[1])
     plain = a3 == 1.0 and a4 == 1.0 and a5 == 0.0
