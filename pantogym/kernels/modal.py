@@ -29,6 +29,24 @@ from .common import advance_steps, newmark_advance
 from .intrinsics import fma
 
 
+# The arithmetic of one mode, shared by the one-copy and the lockstep pass so that both round alike
+# (forceinline: scalars only, nothing counted).
+@njit(cache=True, forceinline=True)
+def _mode_advance(r_j, coupled_u, q1_j, q2_j, gamma, inverse_d, c1, c2, a2, a3, a4, a5, plain):
+    """Mode j's solve x = (r_j - gamma m_j^T u_b) / d_j and its new (q1, q2) (as common.newmark_advance)."""
+    x = fma(-gamma, coupled_u, r_j) * inverse_d
+    if plain:  # average acceleration: two multiply-adds fewer, about 3 % of a step
+        return x, fma(c1, x, -(a2 * q2_j)) - q1_j, fma(c2, x, -q2_j)
+    return x, fma(c1, x, -(a2 * q2_j)) - a3 * q1_j, fma(-a5, q1_j, fma(c2, x, -(a4 * q2_j)))
+
+
+@njit(cache=True, forceinline=True)
+def _mode_rows(q1_j, q2_j, coupled_y, damping, alpha, gamma, inverse_d):
+    """Mode j's row of the next right-hand side, and the weight w of its column on the boundary rows."""
+    s = fma(damping, q2_j, q1_j) + coupled_y
+    return s, fma(-(gamma * s), inverse_d, fma(alpha, q2_j, q1_j))
+
+
 # forceinline: inlined into _advance_catenary, which then calls nothing (see the docstring of .common)
 @njit(cache=True, forceinline=True)
 def _modes_pass(
@@ -88,20 +106,12 @@ def _modes_pass(
             q1_j = q1[i]
             q2_j = q2[i]
             if advance:
-                x = fma(-gamma, coupled_u, r_q[j]) * inverse_d
-                if plain:  # average acceleration: two multiply-adds fewer, about 3 % of a step
-                    q1_j = fma(c1, x, -(a2 * q2_j)) - q1_j
-                    q2_j = fma(c2, x, -q2_j)
-                else:
-                    q1_old = q1_j
-                    q1_j = fma(c1, x, -(a2 * q2_j)) - a3 * q1_old
-                    q2_j = fma(-a5, q1_old, fma(c2, x, -(a4 * q2_j)))
+                x, q1_j, q2_j = _mode_advance(r_q[j], coupled_u, q1_j, q2_j, gamma, inverse_d, c1, c2, a2, a3, a4, a5, plain)
                 q1[i] = q1_j
                 q2[i] = q2_j
                 u[i] = x
-            s = fma(mode_damping[j], q2_j, q1_j) + coupled_y
+            s, w = _mode_rows(q1_j, q2_j, coupled_y, mode_damping[j], alpha, gamma, inverse_d)
             r_q[j] = s
-            w = fma(-(gamma * s), inverse_d, fma(alpha, q2_j, q1_j))
             w0 = fma(m0, w, w0)
             w1 = fma(m1, w, w1)
             if four:
@@ -127,7 +137,7 @@ def modes_pass_lockstep(
     q1_b + alpha q2_b (n_b, N), ``base_b`` (n_b, N) holding M q1_b + C q2_b on entry and the next
     step's boundary right-hand side on return; the modes' ``u_q``, ``q1_q``, ``q2_q`` and rows
     ``r_q`` (n_q, N), moved on in place; ``sums`` (4, N) scratch. Every copy's arithmetic is
-    _modes_pass's, the same operations and fused multiply-adds in the same order, so a copy's result
+    _modes_pass's (the same :func:`_mode_advance` and :func:`_mode_rows`, in the same order), so a copy's result
     is the same to the bit, vectorised or not (tests/test_lockstep.py). Each mode's coefficients
     are read once for all N copies, and the loop over the copies vectorises; LLVM guards it with
     run-time alias checks, which pay from about 64 copies on (docs/performance.md).
@@ -158,20 +168,12 @@ def modes_pass_lockstep(
                     coupled_y += fma(m2, y_b[d2, c], m3 * y_b[d3, c])
                 q1_j = q1_q[j, c]
                 q2_j = q2_q[j, c]
-                x = fma(-gamma, coupled_u, r_q[j, c]) * inverse_d
-                if plain:
-                    q1_j = fma(c1, x, -(a2 * q2_j)) - q1_j
-                    q2_j = fma(c2, x, -q2_j)
-                else:
-                    q1_old = q1_j
-                    q1_j = fma(c1, x, -(a2 * q2_j)) - a3 * q1_old
-                    q2_j = fma(-a5, q1_old, fma(c2, x, -(a4 * q2_j)))
+                x, q1_j, q2_j = _mode_advance(r_q[j, c], coupled_u, q1_j, q2_j, gamma, inverse_d, c1, c2, a2, a3, a4, a5, plain)
                 q1_q[j, c] = q1_j
                 q2_q[j, c] = q2_j
                 u_q[j, c] = x
-                s = fma(damping, q2_j, q1_j) + coupled_y
+                s, w = _mode_rows(q1_j, q2_j, coupled_y, damping, alpha, gamma, inverse_d)
                 r_q[j, c] = s
-                w = fma(-(gamma * s), inverse_d, fma(alpha, q2_j, q1_j))
                 sums[0, c] = fma(m0, w, sums[0, c])
                 sums[1, c] = fma(m1, w, sums[1, c])
                 if four:
