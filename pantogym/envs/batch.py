@@ -200,7 +200,6 @@ class ControlBatch:
         self._status = np.zeros(self.n_copies, dtype=np.int64)
         self._all_active = np.ones(self.n_copies, dtype=np.bool_)
         self._all_active.flags.writeable = False
-        self._n_simulated = n_all
 
     def _copy_tuple(self, i: int) -> tuple:
         """Copy ``i``'s tuple for the kernel, from its simulator's current arrays (and keep the
@@ -272,7 +271,7 @@ class ControlBatch:
             raise SimulationError(f"copy {int(np.argmax(short))} reached the end of its pass; reset it before stepping")
         obs = np.zeros((self.n_copies, self.observation_size), dtype=np.float32)
         terms = np.zeros((self.n_copies, 4))
-        forces = np.zeros((self.n_copies, 2, self._n_simulated))
+        forces = np.zeros((self.n_copies, 2, self.simulators[0].n_simulated_pantographs))
         self._status[:] = STATUS_OK
         threads = threads and self.n_copies > 1  # one copy: no thread launch
         control.control_step(threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, forces, self._status)
