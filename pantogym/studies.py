@@ -18,7 +18,7 @@ from numba import njit
 from .config import load_catenary, load_neighbour, load_pantograph
 from .kernels.banded import band_symmetric_matvec2
 from .kernels.common import newmark_coefficients
-from .kernels.intrinsics import fma
+from .kernels.intrinsics import LANES, fma
 from .kernels.modal import _modes_pass, modes_pass_lockstep
 from .metrics import STATISTIC_KEYS, lowpass, section_mask
 from .simulator import CONSTRAINT_NUMERICAL_DAMPING, DEFAULT_DT_S, Simulator, default_dt_s, simulate
@@ -307,7 +307,7 @@ def _passes_one_by_one(
 @njit
 def _passes_lockstep(
     passes, alpha, gamma, c1, c2, a2, a3, a4, a5, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof,
-    mode_mass, u_b, q1_b, q2_b, base_scratch, lock_u_b, lock_y_b, lock_base_b, u_q, q1_q, q2_q, r_q, sums,
+    mode_mass, u_b, q1_b, q2_b, base_scratch, lock_u_b, lock_y_b, lock_base_b, u_q, q1_q, q2_q, r_q,
 ):  # fmt: skip
     """The same passes in lockstep: per copy its boundary matvec and y_b (copy c's rows of u_b,
     q1_b, q2_b, as a copy's own step leaves them), gathered into the copy-innermost columns, then
@@ -322,7 +322,7 @@ def _passes_lockstep(
                 lock_base_b[i, c] = base_scratch[c, i]
         modes_pass_lockstep(
             alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, lock_u_b, lock_y_b,
-            lock_base_b, u_q, q1_q, q2_q, r_q, sums,
+            lock_base_b, u_q, q1_q, q2_q, r_q,
         )  # fmt: skip
         for c in range(n_copies):
             for i in range(n_b):
@@ -345,7 +345,8 @@ def bench_lockstep(
     into and out of the lockstep layout that an integration would make at every step.
 
     Every copy starts from the state of one simulator stepped 200 steps on the ideal line (each its
-    own arrays); each timed run restores it and makes ``passes`` passes in a compiled loop (the
+    own arrays; the lockstep's columns come in blocks of ``intrinsics.LANES``, the last block
+    padded with copies of the same state, and the time is per real copy); each timed run restores it and makes ``passes`` passes in a compiled loop (the
     boundary DOFs held, so the state stays finite). Returns per N the microseconds per copy and pass
     (min/median/max over ``repeats`` runs, after one warm-up run) of both, and their ratio of medians.
     """
@@ -367,9 +368,10 @@ def bench_lockstep(
         r_q = np.repeat(work[0][3:4, :n_q], n, axis=0)
         one_by_one = (u, q1, q2, np.zeros((n, n_b)), np.zeros((n, n_b)), r_q)
         boundary = (u[:, :n_b].copy(), q1[:, :n_b].copy(), q2[:, :n_b].copy(), np.zeros((n, n_b)))
+        n_lanes = -(-n // LANES) * LANES  # the lockstep's columns: whole blocks of four, the last padded with the same state
         lock = (
-            np.zeros((n_b, n)), np.zeros((n_b, n)), np.zeros((n_b, n)),
-            *(np.ascontiguousarray(a[:, n_b:].T) for a in (u, q1, q2)), np.ascontiguousarray(r_q.T), np.zeros((4, n)),
+            np.zeros((n_b, n_lanes)), np.zeros((n_b, n_lanes)), np.zeros((n_b, n_lanes)),
+            *(np.repeat(a[n_b:, None], n_lanes, axis=1) for a in state[:3]), np.repeat(work[0][3, :n_q, None], n_lanes, axis=1),
         )  # fmt: skip
         starts = [a.copy() for a in (*one_by_one, *lock)]
         times_one, times_lock = [], []

@@ -50,7 +50,7 @@ def _copies(sim: Simulator, n: int, seed: int) -> list[tuple[np.ndarray, ...]]:
 
 @pytest.mark.parametrize("catenary", ["benchmark-2015", "en50318-2002"])  # beams (four boundary DOFs a segment), strings (two)
 @pytest.mark.parametrize("numerical_damping", [0.0, 0.1])  # average acceleration's branch, the general Newmark update
-@pytest.mark.parametrize("n_copies", [3, 130])  # scalar only; the vector loop (from about 64 copies, 4 wide) and its remainder
+@pytest.mark.parametrize("n_copies", [4, 132])  # one block of four lanes, and 33 blocks
 def test_lockstep_pass_is_the_one_copy_pass_bit_for_bit(catenary, numerical_damping, n_copies):
     sim = Simulator(catenary, catenary, 300.0, record=False)
     _, params, _, _, _ = sim.kernel_arrays()
@@ -72,7 +72,7 @@ def test_lockstep_pass_is_the_one_copy_pass_bit_for_bit(catenary, numerical_damp
     lock_q = [np.ascontiguousarray(np.stack([c[k][n_b:] for c in copies], axis=1)) for k in range(3)]
     lock_r_q = np.ascontiguousarray(np.stack([c[3] for c in copies], axis=1))
     modes_pass_lockstep(
-        alpha, gamma, c1, c2, a2, a3, a4, a5, *model, lock_u_b, lock_y_b, lock_base_b, *lock_q, lock_r_q, np.zeros((4, n_copies))
+        alpha, gamma, c1, c2, a2, a3, a4, a5, *model, lock_u_b, lock_y_b, lock_base_b, *lock_q, lock_r_q
     )
 
     for i, (u, q1, q2, r_q) in enumerate(copies):
@@ -97,3 +97,25 @@ def test_bench_lockstep_prints_both_paths_per_copy(capsys):
         for path in ("one_by_one_us", "lockstep_us"):
             assert 0.0 < r[path]["min"] <= r[path]["median"] <= r[path]["max"]
         assert r["ratio"] == pytest.approx(r["one_by_one_us"]["median"] / r["lockstep_us"]["median"])
+
+
+def test_lockstep_pass_refuses_a_partial_block_of_lanes():
+    sim = Simulator("en50318-2002", "en50318-2002", 300.0, record=False)
+    _, params, _, _, _ = sim.kernel_arrays()
+    model = params[-1][2:7]
+    n_b, n_q = params[-1][0].shape[1], model[0].shape[0]
+    boundary = [np.zeros((n_b, 3)) for _ in range(3)]
+    modes = [np.zeros((n_q, 3)) for _ in range(4)]
+    with pytest.raises(ValueError, match="multiple of intrinsics.LANES"):
+        modes_pass_lockstep(0.1, 1e5, 1e6, 1e3, 1e3, 1.0, 1.0, 0.0, *model, *boundary, *modes)
+
+
+def test_lockstep_pass_refuses_mode_arrays_of_another_shape():
+    sim = Simulator("en50318-2002", "en50318-2002", 300.0, record=False)
+    _, params, _, _, _ = sim.kernel_arrays()
+    model = params[-1][2:7]
+    n_b, n_q = params[-1][0].shape[1], model[0].shape[0]
+    boundary = [np.zeros((n_b, 4)) for _ in range(3)]
+    modes = [np.zeros((n_q, 4)) for _ in range(3)] + [np.zeros((n_q - 1, 4))]  # r_q one mode short
+    with pytest.raises(ValueError, match="must be \\(n_modes, N\\)"):
+        modes_pass_lockstep(0.1, 1e5, 1e6, 1e3, 1e3, 1.0, 1.0, 0.0, *model, *boundary, *modes)

@@ -1,4 +1,19 @@
-"""LLVM intrinsics the kernels call by name."""
+"""LLVM intrinsics the kernels call by name, and four-lane vectors of float64.
+
+The arithmetic functions (:func:`fma`, :func:`mul`, :func:`add`, :func:`sub`, :func:`neg`) take
+float64 scalars or :data:`Lanes`, four float64 values (a ``UniTuple``) that LLVM holds in one
+vector register (AVX2's 256 bits); a scalar beside lanes is broadcast to every lane. Each lane is
+rounded as the scalar operation rounds it, so one source written with these functions computes the
+same bits scalar or four lanes wide (``kernels.modal``: one copy, or four copies in lockstep).
+Why not leave it to LLVM: numba runs LLVM's loop vectoriser, which needs run-time alias checks
+between arrays numba cannot declare disjoint, and leaves LLVM's SLP vectoriser off
+(``NUMBA_SLP_VECTORIZE``), so four copies written out side by side stay scalar
+(docs/performance.md).
+
+:func:`load_lanes` and :func:`store_lanes` move ``a[row, column:column + 4]`` of a C-contiguous
+float64 matrix (the copy axis last) to and from lanes, unchecked: the caller keeps
+``column + 4 <= a.shape[1]``.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +22,52 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+LANES = 4
+Lanes = types.UniTuple(types.float64, LANES)
+_DOUBLE = ir.DoubleType()
+_VECTOR = ir.VectorType(_DOUBLE, LANES)
+_I32 = ir.IntType(32)
+
+
+def _vector(builder, value, typ):
+    """An LLVM <4 x double> of a Lanes value, or of a scalar broadcast."""
+    if typ == Lanes:
+        vector = ir.Constant(_VECTOR, ir.Undefined)
+        for lane in range(LANES):
+            vector = builder.insert_element(vector, builder.extract_value(value, lane), ir.Constant(_I32, lane))
+        return vector
+    vector = builder.insert_element(ir.Constant(_VECTOR, ir.Undefined), value, ir.Constant(_I32, 0))
+    return builder.shuffle_vector(vector, vector, ir.Constant(ir.VectorType(_I32, LANES), [0] * LANES))
+
+
+def _lanes(context, builder, vector):
+    values = [builder.extract_element(vector, ir.Constant(_I32, lane)) for lane in range(LANES)]
+    return context.make_tuple(builder, Lanes, values)
+
+
+def _arithmetic(args, scalar_build, vector_build):
+    """The signature and code generator of an elementwise operation on float64 or Lanes operands;
+    None (no match) for other types."""
+    if not all(a == types.float64 or a == Lanes for a in args):
+        return None
+    if all(a == types.float64 for a in args):
+
+        def scalar_codegen(context, builder, sig, values):
+            return scalar_build(builder, *values)
+
+        return types.float64(*args), scalar_codegen
+
+    def vector_codegen(context, builder, sig, values):
+        vectors = [_vector(builder, v, t) for v, t in zip(values, sig.args)]
+        return _lanes(context, builder, vector_build(builder, *vectors))
+
+    return Lanes(*args), vector_codegen
+
+
+def _call_fma(builder, operand_type, name, operands):
+    function = cgutils.get_or_insert_function(builder.module, ir.FunctionType(operand_type, [operand_type] * 3), name)
+    return builder.call(function, operands)
+
 
 @intrinsic
 def fma(typingctx, a, b, c):
@@ -14,11 +75,72 @@ def fma(typingctx, a, b, c):
     vectorised, inlined or not. (fastmath's 'contract' lets LLVM choose which products to fuse, and
     its choice depends on the code around.) Without FMA hardware it is a libm call: slow, the same
     result."""
-    signature = types.float64(types.float64, types.float64, types.float64)
+    return _arithmetic(
+        (a, b, c),
+        lambda builder, *v: _call_fma(builder, _DOUBLE, "llvm.fma.f64", v),
+        lambda builder, *v: _call_fma(builder, _VECTOR, "llvm.fma.v4f64", v),
+    )
+
+
+@intrinsic
+def mul(typingctx, a, b):
+    """a * b (scalars or lanes)."""
+    return _arithmetic((a, b), lambda builder, x, y: builder.fmul(x, y), lambda builder, x, y: builder.fmul(x, y))
+
+
+@intrinsic
+def add(typingctx, a, b):
+    """a + b (scalars or lanes)."""
+    return _arithmetic((a, b), lambda builder, x, y: builder.fadd(x, y), lambda builder, x, y: builder.fadd(x, y))
+
+
+@intrinsic
+def sub(typingctx, a, b):
+    """a - b (scalars or lanes)."""
+    return _arithmetic((a, b), lambda builder, x, y: builder.fsub(x, y), lambda builder, x, y: builder.fsub(x, y))
+
+
+@intrinsic
+def neg(typingctx, a):
+    """-a (scalars or lanes): the sign flipped, exact."""
+    return _arithmetic((a,), lambda builder, x: builder.fneg(x), lambda builder, x: builder.fneg(x))
+
+
+def _is_lane_matrix(array, row, column) -> bool:
+    return (
+        isinstance(array, types.Array) and array.ndim == 2 and array.dtype == types.float64 and array.layout == "C"
+        and isinstance(row, types.Integer) and isinstance(column, types.Integer)
+    )  # fmt: skip
+
+
+def _lane_pointer(context, builder, array_type, array, row, column):
+    matrix = context.make_array(array_type)(context, builder, array)
+    pointer = cgutils.get_item_pointer(context, builder, array_type, matrix, [row, column])
+    return builder.bitcast(pointer, _VECTOR.as_pointer())
+
+
+@intrinsic
+def load_lanes(typingctx, array, row, column):
+    """``array[row, column:column + 4]`` as lanes (one vector load; no bounds check)."""
+    if not _is_lane_matrix(array, row, column):
+        return None
 
     def codegen(context, builder, sig, args):
-        double = ir.DoubleType()
-        llvm_fma = cgutils.get_or_insert_function(builder.module, ir.FunctionType(double, [double] * 3), "llvm.fma.f64")
-        return builder.call(llvm_fma, args)
+        pointer = _lane_pointer(context, builder, sig.args[0], *args)
+        return _lanes(context, builder, builder.load(pointer, align=8))
 
-    return signature, codegen
+    return Lanes(array, row, column), codegen
+
+
+@intrinsic
+def store_lanes(typingctx, array, row, column, values):
+    """``array[row, column:column + 4] = values`` (one vector store; no bounds check)."""
+    if not (_is_lane_matrix(array, row, column) and values == Lanes):
+        return None
+
+    def codegen(context, builder, sig, args):
+        pointer = _lane_pointer(context, builder, sig.args[0], args[0], args[1], args[2])
+        builder.store(_vector(builder, args[3], Lanes), pointer, align=8)
+        return context.get_dummy_value()
+
+    return types.none(array, row, column, values), codegen

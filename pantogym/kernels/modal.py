@@ -26,25 +26,35 @@ from numba import njit
 
 from .banded import band_ldl_solve_many, band_symmetric_matvec2
 from .common import advance_steps, newmark_advance
-from .intrinsics import fma
+from .intrinsics import LANES, add, fma, load_lanes, mul, neg, store_lanes, sub
 
 
-# The arithmetic of one mode, shared by the one-copy and the lockstep pass so that both round alike
-# (forceinline: scalars only, nothing counted).
+# The arithmetic of one mode, shared by the one-copy and the lockstep pass so that both round alike:
+# written with the intrinsics' operations, which take float64 scalars (one copy) or Lanes (four
+# copies), and forceinline (no arrays, nothing counted).
+@njit(cache=True, forceinline=True)
+def _mode_coupling(four, m0, m1, m2, m3, v0, v1, v2, v3):
+    """m_j^T v_b on the segment's boundary DOFs: two (a string's segment) or four (a beam's)."""
+    coupled = fma(m0, v0, mul(m1, v1))
+    if four:
+        coupled = add(coupled, fma(m2, v2, mul(m3, v3)))
+    return coupled
+
+
 @njit(cache=True, forceinline=True)
 def _mode_advance(r_j, coupled_u, q1_j, q2_j, gamma, inverse_d, c1, c2, a2, a3, a4, a5, plain):
     """Mode j's solve x = (r_j - gamma m_j^T u_b) / d_j and its new (q1, q2) (as common.newmark_advance)."""
-    x = fma(-gamma, coupled_u, r_j) * inverse_d
+    x = mul(fma(-gamma, coupled_u, r_j), inverse_d)
     if plain:  # average acceleration: two multiply-adds fewer, about 3 % of a step
-        return x, fma(c1, x, -(a2 * q2_j)) - q1_j, fma(c2, x, -q2_j)
-    return x, fma(c1, x, -(a2 * q2_j)) - a3 * q1_j, fma(-a5, q1_j, fma(c2, x, -(a4 * q2_j)))
+        return x, sub(fma(c1, x, neg(mul(a2, q2_j))), q1_j), fma(c2, x, neg(q2_j))
+    return x, sub(fma(c1, x, neg(mul(a2, q2_j))), mul(a3, q1_j)), fma(-a5, q1_j, fma(c2, x, neg(mul(a4, q2_j))))
 
 
 @njit(cache=True, forceinline=True)
 def _mode_rows(q1_j, q2_j, coupled_y, damping, alpha, gamma, inverse_d):
     """Mode j's row of the next right-hand side, and the weight w of its column on the boundary rows."""
-    s = fma(damping, q2_j, q1_j) + coupled_y
-    return s, fma(-(gamma * s), inverse_d, fma(alpha, q2_j, q1_j))
+    s = add(fma(damping, q2_j, q1_j), coupled_y)
+    return s, fma(neg(mul(gamma, s)), inverse_d, fma(alpha, q2_j, q1_j))
 
 
 # forceinline: inlined into _advance_catenary, which then calls nothing (see the docstring of .common)
@@ -94,13 +104,11 @@ def _modes_pass(
         w0 = w1 = w2 = w3 = 0.0
         for j in range(np.uint64(segment_start[k]), np.uint64(segment_start[k + 1])):
             i = n_b_u + j
-            m0, m1 = mode_mass[0, j], mode_mass[1, j]
-            coupled_u = fma(m0, u0, m1 * u1)
-            coupled_y = fma(m0, y0, m1 * y1)
+            m0, m1, m2, m3 = mode_mass[0, j], mode_mass[1, j], 0.0, 0.0
             if four:
                 m2, m3 = mode_mass[2, j], mode_mass[3, j]
-                coupled_u += fma(m2, u2, m3 * u3)
-                coupled_y += fma(m2, y2, m3 * y3)
+            coupled_u = _mode_coupling(four, m0, m1, m2, m3, u0, u1, u2, u3)
+            coupled_y = _mode_coupling(four, m0, m1, m2, m3, y0, y1, y2, y3)
             inverse_d = mode_inverse_d[j]
             # locals, not re-reads: after a store the arrays may alias, which would serialise the loop
             q1_j = q1[i]
@@ -115,8 +123,8 @@ def _modes_pass(
             w0 = fma(m0, w, w0)
             w1 = fma(m1, w, w1)
             if four:
-                w2 = fma(mode_mass[2, j], w, w2)
-                w3 = fma(mode_mass[3, j], w, w3)
+                w2 = fma(m2, w, w2)
+                w3 = fma(m3, w, w3)
         base_b[d0] += w0
         base_b[d1] += w1
         if four:
@@ -127,67 +135,72 @@ def _modes_pass(
 @njit(cache=True)
 def modes_pass_lockstep(
     alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, u_b, y_b, base_b, u_q, q1_q,
-    q2_q, r_q, sums,
+    q2_q, r_q,
 ):  # fmt: skip
     """The advancing mode pass of :func:`_modes_pass` for N copies of one model in lockstep, the
     copy axis innermost (issue 16's batch kernel, its dominant phase; not wired into the
-    environments yet).
+    environments yet), four copies at a time in one vector register each (``intrinsics.Lanes``).
 
-    Per copy c (column c of every array): the boundary DOFs at the new time ``u_b`` (n_b, N), y_b =
-    q1_b + alpha q2_b (n_b, N), ``base_b`` (n_b, N) holding M q1_b + C q2_b on entry and the next
-    step's boundary right-hand side on return; the modes' ``u_q``, ``q1_q``, ``q2_q`` and rows
-    ``r_q`` (n_q, N), moved on in place; ``sums`` (4, N) scratch. Every copy's arithmetic is
-    _modes_pass's (the same :func:`_mode_advance` and :func:`_mode_rows`, in the same order), so a copy's result
-    is the same to the bit, vectorised or not (tests/test_lockstep.py). Each mode's coefficients
-    are read once for all N copies, and the loop over the copies vectorises; LLVM guards it with
-    run-time alias checks, which pay from about 64 copies on (docs/performance.md).
+    Per copy c (column c of every array; N a multiple of ``intrinsics.LANES``, pad with copies of
+    a live column): the boundary DOFs at the new time ``u_b`` (n_b, N), y_b = q1_b + alpha q2_b
+    (n_b, N), ``base_b`` (n_b, N) holding M q1_b + C q2_b on entry and the next step's boundary
+    right-hand side on return; the modes' ``u_q``, ``q1_q``, ``q2_q`` and rows ``r_q`` (n_q, N),
+    moved on in place. Every copy's arithmetic is _modes_pass's, the same functions
+    (:func:`_mode_coupling`, :func:`_mode_advance`, :func:`_mode_rows`) on lanes instead of
+    scalars, so a copy's result is the same to the bit (tests/test_lockstep.py). Each mode's
+    coefficients are read once per four copies, and each block of four keeps its boundary values and
+    column sums in registers, as one copy's pass does.
     """
-    n_copies = np.uint64(u_b.shape[1])
+    n_copies = u_b.shape[1]
+    if n_copies % LANES != 0:
+        raise ValueError("modes_pass_lockstep: the number of copies (the arrays' last axis) must be a multiple of intrinsics.LANES")
+    n_q = mode_inverse_d.shape[0]
+    for modes in (u_q, q1_q, q2_q, r_q):  # the lanes' loads and stores are unchecked
+        if modes.shape[0] != n_q or modes.shape[1] != n_copies:
+            raise ValueError("modes_pass_lockstep: u_q, q1_q, q2_q and r_q must be (n_modes, N)")
+    for boundary in (y_b, base_b):
+        if boundary.shape[0] != u_b.shape[0] or boundary.shape[1] != n_copies:
+            raise ValueError("modes_pass_lockstep: u_b, y_b and base_b must be (n_boundary, N)")
     plain = a3 == 1.0 and a4 == 1.0 and a5 == 0.0
+    zero = (0.0, 0.0, 0.0, 0.0)
     for k in range(segment_dof.shape[0]):
         four = segment_dof[k, 2] >= 0
         d0, d1 = np.uint64(segment_dof[k, 0]), np.uint64(segment_dof[k, 1])
         d2 = d3 = d0
         if four:
             d2, d3 = np.uint64(segment_dof[k, 2]), np.uint64(segment_dof[k, 3])
-        for c in range(n_copies):
-            sums[0, c] = 0.0
-            sums[1, c] = 0.0
-            sums[2, c] = 0.0
-            sums[3, c] = 0.0
-        for j in range(np.uint64(segment_start[k]), np.uint64(segment_start[k + 1])):
-            m0, m1, m2, m3 = mode_mass[0, j], mode_mass[1, j], 0.0, 0.0
+        for c in range(np.uint64(0), np.uint64(n_copies), np.uint64(LANES)):
+            u0, u1, y0, y1 = load_lanes(u_b, d0, c), load_lanes(u_b, d1, c), load_lanes(y_b, d0, c), load_lanes(y_b, d1, c)
+            u2 = u3 = y2 = y3 = zero
             if four:
-                m2, m3 = mode_mass[2, j], mode_mass[3, j]
-            inverse_d, damping = mode_inverse_d[j], mode_damping[j]
-            for c in range(n_copies):
-                coupled_u = fma(m0, u_b[d0, c], m1 * u_b[d1, c])
-                coupled_y = fma(m0, y_b[d0, c], m1 * y_b[d1, c])
+                u2, u3, y2, y3 = load_lanes(u_b, d2, c), load_lanes(u_b, d3, c), load_lanes(y_b, d2, c), load_lanes(y_b, d3, c)
+            w0 = w1 = w2 = w3 = zero
+            for j in range(np.uint64(segment_start[k]), np.uint64(segment_start[k + 1])):
+                m0, m1, m2, m3 = mode_mass[0, j], mode_mass[1, j], 0.0, 0.0
                 if four:
-                    coupled_u += fma(m2, u_b[d2, c], m3 * u_b[d3, c])
-                    coupled_y += fma(m2, y_b[d2, c], m3 * y_b[d3, c])
-                q1_j = q1_q[j, c]
-                q2_j = q2_q[j, c]
-                x, q1_j, q2_j = _mode_advance(r_q[j, c], coupled_u, q1_j, q2_j, gamma, inverse_d, c1, c2, a2, a3, a4, a5, plain)
-                q1_q[j, c] = q1_j
-                q2_q[j, c] = q2_j
-                u_q[j, c] = x
-                s, w = _mode_rows(q1_j, q2_j, coupled_y, damping, alpha, gamma, inverse_d)
-                r_q[j, c] = s
-                sums[0, c] = fma(m0, w, sums[0, c])
-                sums[1, c] = fma(m1, w, sums[1, c])
+                    m2, m3 = mode_mass[2, j], mode_mass[3, j]
+                coupled_u = _mode_coupling(four, m0, m1, m2, m3, u0, u1, u2, u3)
+                coupled_y = _mode_coupling(four, m0, m1, m2, m3, y0, y1, y2, y3)
+                inverse_d = mode_inverse_d[j]
+                x, q1_j, q2_j = _mode_advance(
+                    load_lanes(r_q, j, c), coupled_u, load_lanes(q1_q, j, c), load_lanes(q2_q, j, c), gamma, inverse_d, c1, c2, a2, a3,
+                    a4, a5, plain,
+                )  # fmt: skip
+                store_lanes(q1_q, j, c, q1_j)
+                store_lanes(q2_q, j, c, q2_j)
+                store_lanes(u_q, j, c, x)
+                s, w = _mode_rows(q1_j, q2_j, coupled_y, mode_damping[j], alpha, gamma, inverse_d)
+                store_lanes(r_q, j, c, s)
+                w0 = fma(m0, w, w0)
+                w1 = fma(m1, w, w1)
                 if four:
-                    sums[2, c] = fma(m2, w, sums[2, c])
-                    sums[3, c] = fma(m3, w, sums[3, c])
-        for c in range(n_copies):
-            base_b[d0, c] += sums[0, c]
-        for c in range(n_copies):
-            base_b[d1, c] += sums[1, c]
-        if four:
-            for c in range(n_copies):
-                base_b[d2, c] += sums[2, c]
-            for c in range(n_copies):
-                base_b[d3, c] += sums[3, c]
+                    w2 = fma(m2, w, w2)
+                    w3 = fma(m3, w, w3)
+            store_lanes(base_b, d0, c, add(load_lanes(base_b, d0, c), w0))
+            store_lanes(base_b, d1, c, add(load_lanes(base_b, d1, c), w1))
+            if four:
+                store_lanes(base_b, d2, c, add(load_lanes(base_b, d2, c), w2))
+                store_lanes(base_b, d3, c, add(load_lanes(base_b, d3, c), w3))
 
 
 @njit(cache=True)
