@@ -346,8 +346,9 @@ def bench_lockstep(
 
     Every copy starts from the state of one simulator stepped 200 steps on the ideal line (each its
     own arrays; the lockstep's columns come in blocks of ``intrinsics.LANES``, the last block
-    padded with copies of the same state, and the time is per real copy); each timed run restores it and makes ``passes`` passes in a compiled loop (the
-    boundary DOFs held, so the state stays finite). Returns per N the microseconds per copy and pass
+    padded with copies of the same state, and the time is per real copy); each timed run restores
+    it and makes ``passes`` passes in a compiled loop (the boundary DOFs held, so the state stays
+    finite). Returns per N the microseconds per copy and pass
     (min/median/max over ``repeats`` runs, after one warm-up run) of both, and their ratio of medians.
     """
     import numpy as np
