@@ -71,9 +71,7 @@ def test_lockstep_pass_is_the_one_copy_pass_bit_for_bit(catenary, numerical_damp
         lock_base_b[:, i] = matvec
     lock_q = [np.ascontiguousarray(np.stack([c[k][n_b:] for c in copies], axis=1)) for k in range(3)]
     lock_r_q = np.ascontiguousarray(np.stack([c[3] for c in copies], axis=1))
-    modes_pass_lockstep(
-        alpha, gamma, c1, c2, a2, a3, a4, a5, *model, lock_u_b, lock_y_b, lock_base_b, *lock_q, lock_r_q
-    )
+    modes_pass_lockstep(alpha, gamma, c1, c2, a2, a3, a4, a5, *model, lock_u_b, lock_y_b, lock_base_b, *lock_q, lock_r_q)
 
     for i, (u, q1, q2, r_q) in enumerate(copies):
         y_b, base_b = np.zeros(n_b), np.zeros(n_b)
