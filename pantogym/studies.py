@@ -309,24 +309,27 @@ def _passes_lockstep(
     passes, alpha, gamma, c1, c2, a2, a3, a4, a5, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof,
     mode_mass, u_b, q1_b, q2_b, base_scratch, lock_u_b, lock_y_b, lock_base_b, u_q, q1_q, q2_q, r_q,
 ):  # fmt: skip
-    """The same passes in lockstep: per copy its boundary matvec and y_b (copy c's rows of u_b,
-    q1_b, q2_b, as a copy's own step leaves them), gathered into the copy-innermost columns, then
-    one lockstep pass, and the boundary right-hand side handed back to each copy's own row."""
+    """The same passes in lockstep, block by block of ``intrinsics.LANES`` copies (the lock arrays
+    are (n_blocks, rows, LANES), each block's state together): per copy its boundary matvec and y_b
+    (copy c's rows of u_b, q1_b, q2_b, as a copy's own step leaves them) gathered into its block's
+    lane, the block's pass, and the boundary right-hand side handed back to each copy's own row."""
     n_copies, n_b = u_b.shape
     for _ in range(passes):
-        for c in range(n_copies):
-            band_symmetric_matvec2(mass_band, q1_b[c], damping_band, q2_b[c], base_scratch[c], True)
-            for i in range(n_b):
-                lock_u_b[i, c] = u_b[c, i]
-                lock_y_b[i, c] = fma(alpha, q2_b[c, i], q1_b[c, i])
-                lock_base_b[i, c] = base_scratch[c, i]
-        modes_pass_lockstep(
-            alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, lock_u_b, lock_y_b,
-            lock_base_b, u_q, q1_q, q2_q, r_q,
-        )  # fmt: skip
-        for c in range(n_copies):
-            for i in range(n_b):
-                base_scratch[c, i] = lock_base_b[i, c]
+        for block in range(lock_u_b.shape[0]):
+            for c in range(block * LANES, min(n_copies, (block + 1) * LANES)):
+                lane = c - block * LANES
+                band_symmetric_matvec2(mass_band, q1_b[c], damping_band, q2_b[c], base_scratch[c], True)
+                for i in range(n_b):
+                    lock_u_b[block, i, lane] = u_b[c, i]
+                    lock_y_b[block, i, lane] = fma(alpha, q2_b[c, i], q1_b[c, i])
+                    lock_base_b[block, i, lane] = base_scratch[c, i]
+            modes_pass_lockstep(
+                alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, lock_u_b[block],
+                lock_y_b[block], lock_base_b[block], u_q[block], q1_q[block], q2_q[block], r_q[block],
+            )  # fmt: skip
+            for c in range(block * LANES, min(n_copies, (block + 1) * LANES)):
+                for i in range(n_b):
+                    base_scratch[c, i] = lock_base_b[block, i, c - block * LANES]
 
 
 def bench_lockstep(
@@ -345,8 +348,8 @@ def bench_lockstep(
     into and out of the lockstep layout that an integration would make at every step.
 
     Every copy starts from the state of one simulator stepped 200 steps on the ideal line (each its
-    own arrays; the lockstep's columns come in blocks of ``intrinsics.LANES``, the last block
-    padded with copies of the same state, and the time is per real copy); each timed run restores
+    own arrays; the lockstep's copies come in blocks of ``intrinsics.LANES``, each block's state
+    together, the last block padded with copies of the same state, and the time is per real copy); each timed run restores
     it and makes ``passes`` passes in a compiled loop (the boundary DOFs held, so the state stays
     finite). Returns per N the microseconds per copy and pass
     (min/median/max over ``repeats`` runs, after one warm-up run) of both, and their ratio of medians.
@@ -369,10 +372,11 @@ def bench_lockstep(
         r_q = np.repeat(work[0][3:4, :n_q], n, axis=0)
         one_by_one = (u, q1, q2, np.zeros((n, n_b)), np.zeros((n, n_b)), r_q)
         boundary = (u[:, :n_b].copy(), q1[:, :n_b].copy(), q2[:, :n_b].copy(), np.zeros((n, n_b)))
-        n_lanes = -(-n // LANES) * LANES  # the lockstep's columns: whole blocks of four, the last padded with the same state
+        n_blocks = -(-n // LANES)  # whole blocks of four lanes, the last padded with the same state
         lock = (
-            np.zeros((n_b, n_lanes)), np.zeros((n_b, n_lanes)), np.zeros((n_b, n_lanes)),
-            *(np.repeat(a[n_b:, None], n_lanes, axis=1) for a in state[:3]), np.repeat(work[0][3, :n_q, None], n_lanes, axis=1),
+            *(np.zeros((n_blocks, n_b, LANES)) for _ in range(3)),
+            *(np.ascontiguousarray(np.broadcast_to(a[None, n_b:, None], (n_blocks, n_q, LANES))) for a in state[:3]),
+            np.ascontiguousarray(np.broadcast_to(work[0][3, None, :n_q, None], (n_blocks, n_q, LANES))),
         )  # fmt: skip
         starts = [a.copy() for a in (*one_by_one, *lock)]
         times_one, times_lock = [], []
