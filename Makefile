@@ -26,7 +26,8 @@ run: setup
 
 test: setup
 	$(BIN)/ruff check pantogym tests agents
-	$(BIN)/python -m pytest -q
+	# two workers, one a core here; --dist loadgroup keeps the Ray tests (xdist_group "ray") on one of them
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 bench: setup
 	$(BIN)/pantogym bench

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import numpy as np
 import pytest
@@ -49,8 +50,13 @@ def en50318_pantograph(**uplift_changes):
 
 @pytest.fixture(autouse=True, scope="session")
 def _isolated_cache(tmp_path_factory):
-    """Every test session builds its catenary models into its own cache folder."""
+    """Every test session builds its catenary models into its own cache folder, shared by the
+    session's pytest-xdist workers (their base folders are siblings; the cache writes each file
+    whole, pantogym.catenary.model), so that a model is built once per session, not per worker."""
+    base = tmp_path_factory.getbasetemp()
+    folder = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "pantogym-cache"
+    folder.mkdir(exist_ok=True)
     mp = pytest.MonkeyPatch()
-    mp.setenv("PANTOGYM_CACHE_DIR", str(tmp_path_factory.mktemp("pantogym-cache")))
+    mp.setenv("PANTOGYM_CACHE_DIR", str(folder))
     yield
     mp.undo()

@@ -24,6 +24,10 @@ from pantogym.pool import DriverFiles, map_jobs, read_tree
 ROOT = Path(__file__).resolve().parent.parent
 PASSIVE = "pantogym.controllers.base:PassiveController"  # a user factory every worker can import
 
+# One pytest-xdist worker runs the Ray tests of this module and tests/test_sweep.py (make test:
+# --dist loadgroup): two local Ray instances at once would share the machine's two cores and its ports.
+pytestmark = pytest.mark.xdist_group("ray")
+
 
 def without_wall_times(value):
     """``value`` without the keys that hold wall times (the one thing that differs between backends)."""

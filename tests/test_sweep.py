@@ -27,6 +27,10 @@ TENSION = "catenary.contact_wire.tension_n"
 GRID = {TENSION: [18000.0, 22000.0], "speed_kmh": [250.0, 300.0]}
 TWO = {"n_pantographs": 2, "spacing_m": 100.0}  # the trailing pantograph passes the evaluation spans too
 
+# One pytest-xdist worker runs the Ray tests of this module and tests/test_scaling.py (make test:
+# --dist loadgroup): two local Ray instances at once would share the machine's two cores and its ports.
+pytestmark = pytest.mark.xdist_group("ray")
+
 
 def short_catenary():
     base = load_catenary("en50318-2002")
