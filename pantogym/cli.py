@@ -614,11 +614,15 @@ def _bench_lockstep(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
-    headers = ["copies", "one after another (us/copy) min/med/max", "lockstep (us/copy) min/med/max", "one after another / lockstep"]
+    headers = [
+        "copies", "one after another (us/copy) min/med/max", "lockstep (us/copy) min/med/max", "one after another / lockstep",
+        "lockstep's memory traffic alone (us/copy, median)", "its lane operations alone",
+    ]  # fmt: skip
     table = [
         [str(r["n_copies"])]
         + ["{min:.2f} / {median:.2f} / {max:.2f}".format(**r[k]) for k in ("one_by_one_us", "lockstep_us")]
         + [f"{r['ratio']:.2f}"]
+        + [f"{r[k]['median']:.2f}" if k in r else "-" for k in ("memory_alone_us", "arithmetic_alone_us")]
         for r in rows
     ]
     print("the advancing mode pass of the default case per copy, one core (boundary matvecs and the lockstep's gathers included)")

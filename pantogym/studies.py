@@ -18,7 +18,7 @@ from numba import njit
 from .config import load_catenary, load_neighbour, load_pantograph
 from .kernels.banded import band_symmetric_matvec2
 from .kernels.common import newmark_coefficients
-from .kernels.intrinsics import LANES, fma
+from .kernels.intrinsics import LANES, add, fma, load_lanes, mul, splat, store_lanes
 from .kernels.modal import _modes_pass, modes_pass_lockstep
 from .metrics import STATISTIC_KEYS, lowpass, section_mask
 from .simulator import CONSTRAINT_NUMERICAL_DAMPING, DEFAULT_DT_S, Simulator, default_dt_s, simulate
@@ -332,6 +332,44 @@ def _passes_lockstep(
                     base_scratch[c, i] = lock_base_b[block, i, c - block * LANES]
 
 
+# The lockstep pass's operations per mode and block of four copies, counted in kernels.modal for a
+# beam's segment (four coupling coefficients) with average acceleration, the default case's:
+# 14 multiply-adds, 7 multiplies and 4 additions or subtractions on lanes.
+@njit
+def _arithmetic_alone(iterations, out):
+    """``iterations`` rounds of the lockstep pass's lane operations per mode (the counts above) as
+    25 independent chains: the rate at which the core issues them, without a load, a store or a
+    dependence between them. The chains settle (f -> 0.01) or decay slowly (m, k**iterations), so
+    they stay normal numbers; they end in ``out`` (25, LANES), so that the loop is kept."""
+    k, d = 0.9999999, 1e-9
+    f0 = f1 = f2 = f3 = f4 = f5 = f6 = f7 = f8 = f9 = f10 = f11 = f12 = f13 = splat(1.0)
+    m0 = m1 = m2 = m3 = m4 = m5 = m6 = s0 = s1 = s2 = s3 = splat(1.0)
+    for _ in range(iterations):
+        f0, f1, f2, f3, f4, f5, f6 = fma(f0, k, d), fma(f1, k, d), fma(f2, k, d), fma(f3, k, d), fma(f4, k, d), fma(f5, k, d), fma(f6, k, d)
+        f7, f8, f9, f10 = fma(f7, k, d), fma(f8, k, d), fma(f9, k, d), fma(f10, k, d)
+        f11, f12, f13 = fma(f11, k, d), fma(f12, k, d), fma(f13, k, d)
+        m0, m1, m2, m3, m4, m5, m6 = mul(m0, k), mul(m1, k), mul(m2, k), mul(m3, k), mul(m4, k), mul(m5, k), mul(m6, k)
+        s0, s1, s2, s3 = add(s0, d), add(s1, d), add(s2, d), add(s3, d)
+    for i, v in enumerate((f0, f1, f2, f3, f4, f5, f6, f7, f8, f9, f10, f11, f12, f13, m0, m1, m2, m3, m4, m5, m6, s0, s1, s2, s3)):
+        store_lanes(out, i, 0, v)
+
+
+@njit
+def _memory_alone(passes, mode_damping, mode_inverse_d, mode_mass, u_q, q1_q, q2_q, r_q):
+    """The lockstep pass's memory traffic without its arithmetic, on the same block-major arrays
+    (n_blocks, n_modes, LANES): per block and mode the six coefficient reads of a beam's mode and the
+    same lane loads (r_q, q1_q, q2_q) and stores (q1_q, q2_q, u_q, r_q), one addition each."""
+    for _ in range(passes):
+        for block in range(u_q.shape[0]):
+            for j in range(mode_inverse_d.shape[0]):
+                c = mode_mass[0, j] + mode_mass[1, j] + mode_mass[2, j] + mode_mass[3, j] + mode_inverse_d[j] + mode_damping[j]
+                r, q1, q2 = load_lanes(r_q[block], j, 0), load_lanes(q1_q[block], j, 0), load_lanes(q2_q[block], j, 0)
+                store_lanes(q1_q[block], j, 0, add(q1, c))
+                store_lanes(q2_q[block], j, 0, add(q2, c))
+                store_lanes(u_q[block], j, 0, add(r, c))
+                store_lanes(r_q[block], j, 0, add(r, c))
+
+
 def bench_lockstep(
     n_copies: tuple[int, ...] = (1, 8, 16, 32, 48, 64, 128),
     catenary: str = "benchmark-2015",
@@ -366,6 +404,7 @@ def bench_lockstep(
     a0, a1, a2, a3, a4, a5, c1, c2 = newmark_coefficients(sim.dt_s, sim.newmark_gamma)
     alpha = float(params[6][1])  # the Rayleigh alpha (scalars[1])
     coefficients = (alpha, a0 + a1 * alpha, c1, c2, a2, a3, a4, a5)
+    beams = bool((model[5][:, 2] >= 0).all())  # the bounds' counts are a beam's segment's (every one here)
     out = []
     for n in n_copies:
         u, q1, q2 = (np.repeat(a[None, :], n, axis=0) for a in state[:3])
@@ -392,8 +431,32 @@ def bench_lockstep(
         if not all(np.isfinite(a).all() for a in (*one_by_one, *lock)):
             raise RuntimeError(f"bench_lockstep: the state left the finite range at N = {n}")
         one, batched = _min_median_max(times_one[1:]), _min_median_max(times_lock[1:])
-        out.append({"n_copies": n, "one_by_one_us": one, "lockstep_us": batched, "ratio": one["median"] / batched["median"]})
+        row = {"n_copies": n, "one_by_one_us": one, "lockstep_us": batched, "ratio": one["median"] / batched["median"]}
+        if beams:
+            row["memory_alone_us"], row["arithmetic_alone_us"] = _pass_bounds(passes, repeats, model, lock[3:])
+        out.append(row)
     return out
+
+
+def _pass_bounds(passes: int, repeats: int, model: tuple, lock_modes: tuple) -> tuple[dict, dict]:
+    """Per copy and pass (us, min/median/max over ``repeats`` runs after a warm-up): the lockstep
+    pass's memory traffic alone on its own arrays, and its lane operations alone."""
+    import numpy as np
+
+    _, _, mode_damping, mode_inverse_d, _, _, mode_mass = model
+    n_blocks, n_q, _ = lock_modes[0].shape
+    starts = [a.copy() for a in lock_modes]
+    memory, arithmetic = [], []
+    for _ in range(repeats + 1):
+        t = time.perf_counter()
+        _memory_alone(passes, mode_damping, mode_inverse_d, mode_mass, *lock_modes)
+        memory.append((time.perf_counter() - t) / (passes * n_blocks * LANES) * 1e6)
+        t = time.perf_counter()
+        _arithmetic_alone(passes * n_blocks * n_q, np.zeros((25, LANES)))
+        arithmetic.append((time.perf_counter() - t) / (passes * n_blocks * LANES) * 1e6)
+    for a, a_start in zip(lock_modes, starts):
+        a[...] = a_start
+    return _min_median_max(memory[1:]), _min_median_max(arithmetic[1:])
 
 
 def bench_ppo_env_share(steps: int = 20_480, *, config: str = "ppo", task: str = "default", seed: int = 0) -> dict:

@@ -92,7 +92,8 @@ def test_bench_lockstep_prints_both_paths_per_copy(capsys):
     rows = json.loads(capsys.readouterr().out)
     assert [r["n_copies"] for r in rows] == [1, 3]
     for r in rows:
-        for path in ("one_by_one_us", "lockstep_us"):
+        # the default case's segments are all beams', for which the bounds' operation counts hold
+        for path in ("one_by_one_us", "lockstep_us", "memory_alone_us", "arithmetic_alone_us"):
             assert 0.0 < r[path]["min"] <= r[path]["median"] <= r[path]["max"]
         assert r["ratio"] == pytest.approx(r["one_by_one_us"]["median"] / r["lockstep_us"]["median"])
 

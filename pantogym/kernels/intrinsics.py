@@ -1,18 +1,20 @@
 """LLVM intrinsics the kernels call by name, and four-lane vectors of float64.
 
 The arithmetic functions (:func:`fma`, :func:`mul`, :func:`add`, :func:`sub`, :func:`neg`) take
-float64 scalars or :data:`Lanes`, four float64 values (a ``UniTuple``) that LLVM holds in one
-vector register (AVX2's 256 bits); a scalar beside lanes is broadcast to every lane. Each lane is
-rounded as the scalar operation rounds it, so one source written with these functions computes the
-same bits scalar or four lanes wide (``kernels.modal``: one copy, or four copies in lockstep).
+float64 scalars or :data:`Lanes`, four float64 values that numba holds as one LLVM vector
+(``<4 x double>``: one AVX2 register); a scalar beside lanes is broadcast to every lane. Each lane
+is rounded as the scalar operation rounds it, so one source written with these functions computes
+the same bits scalar or four lanes wide (``kernels.modal``: one copy, or four copies in lockstep).
 Why not leave it to LLVM: numba runs LLVM's loop vectoriser, which needs run-time alias checks
 between arrays numba cannot declare disjoint, and leaves LLVM's SLP vectoriser off
-(``NUMBA_SLP_VECTORIZE``), so four copies written out side by side stay scalar
-(docs/performance.md).
+(``NUMBA_SLP_VECTORIZE``), so four copies written out side by side stay scalar. Why a vector type
+of its own rather than a tuple of four floats: a tuple that crosses a loop's back edge (a running
+sum) is split into four scalars there, and rebuilt into a vector at every use, four shuffles each
+time (docs/performance.md).
 
-:func:`load_lanes` and :func:`store_lanes` move ``a[row, column:column + 4]`` of a C-contiguous
-float64 matrix (the copy axis last) to and from lanes, unchecked: the caller keeps
-``column + 4 <= a.shape[1]``.
+:func:`splat` makes lanes of one scalar; :func:`load_lanes` and :func:`store_lanes` move
+``a[row, column:column + 4]`` of a C-contiguous float64 matrix (the copy axis last) to and from
+lanes, unchecked: the caller keeps ``column + 4 <= a.shape[1]``.
 """
 
 from __future__ import annotations
@@ -20,29 +22,36 @@ from __future__ import annotations
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
-from numba.extending import intrinsic
+from numba.extending import intrinsic, models, register_model
 
 LANES = 4
-Lanes = types.UniTuple(types.float64, LANES)
 _DOUBLE = ir.DoubleType()
 _VECTOR = ir.VectorType(_DOUBLE, LANES)
 _I32 = ir.IntType(32)
 
 
+class LanesType(types.Type):
+    """numba's type of :data:`Lanes`: made in compiled code only (no boxing to Python)."""
+
+    def __init__(self) -> None:
+        super().__init__(name=f"Lanes({LANES} x float64)")
+
+
+Lanes = LanesType()
+
+
+@register_model(LanesType)
+class _LanesModel(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):
+        super().__init__(dmm, fe_type, _VECTOR)
+
+
 def _vector(builder, value, typ):
-    """An LLVM <4 x double> of a Lanes value, or of a scalar broadcast."""
+    """The LLVM <4 x double> of a Lanes value (itself), or of a scalar broadcast."""
     if typ == Lanes:
-        vector = ir.Constant(_VECTOR, ir.Undefined)
-        for lane in range(LANES):
-            vector = builder.insert_element(vector, builder.extract_value(value, lane), ir.Constant(_I32, lane))
-        return vector
+        return value
     vector = builder.insert_element(ir.Constant(_VECTOR, ir.Undefined), value, ir.Constant(_I32, 0))
     return builder.shuffle_vector(vector, vector, ir.Constant(ir.VectorType(_I32, LANES), [0] * LANES))
-
-
-def _lanes(context, builder, vector):
-    values = [builder.extract_element(vector, ir.Constant(_I32, lane)) for lane in range(LANES)]
-    return context.make_tuple(builder, Lanes, values)
 
 
 def _arithmetic(args, scalar_build, vector_build):
@@ -58,8 +67,7 @@ def _arithmetic(args, scalar_build, vector_build):
         return types.float64(*args), scalar_codegen
 
     def vector_codegen(context, builder, sig, values):
-        vectors = [_vector(builder, v, t) for v, t in zip(values, sig.args)]
-        return _lanes(context, builder, vector_build(builder, *vectors))
+        return vector_build(builder, *(_vector(builder, v, t) for v, t in zip(values, sig.args)))
 
     return Lanes(*args), vector_codegen
 
@@ -106,6 +114,18 @@ def neg(typingctx, a):
     return _arithmetic((a,), lambda builder, x: builder.fneg(x), lambda builder, x: builder.fneg(x))
 
 
+@intrinsic
+def splat(typingctx, x):
+    """Lanes holding ``x`` in every lane."""
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, sig, args):
+        return _vector(builder, args[0], types.float64)
+
+    return Lanes(x), codegen
+
+
 def _is_lane_matrix(array, row, column) -> bool:
     return (
         isinstance(array, types.Array) and array.ndim == 2 and array.dtype == types.float64 and array.layout == "C"
@@ -127,7 +147,7 @@ def load_lanes(typingctx, array, row, column):
 
     def codegen(context, builder, sig, args):
         pointer = _lane_pointer(context, builder, sig.args[0], *args)
-        return _lanes(context, builder, builder.load(pointer, align=8))
+        return builder.load(pointer, align=8)
 
     return Lanes(array, row, column), codegen
 
@@ -140,7 +160,7 @@ def store_lanes(typingctx, array, row, column, values):
 
     def codegen(context, builder, sig, args):
         pointer = _lane_pointer(context, builder, sig.args[0], args[0], args[1], args[2])
-        builder.store(_vector(builder, args[3], Lanes), pointer, align=8)
+        builder.store(args[3], pointer, align=8)
         return context.get_dummy_value()
 
     return types.none(array, row, column, values), codegen

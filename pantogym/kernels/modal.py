@@ -26,7 +26,7 @@ from numba import njit
 
 from .banded import band_ldl_solve_many, band_symmetric_matvec2
 from .common import advance_steps, newmark_advance
-from .intrinsics import LANES, add, fma, load_lanes, mul, neg, store_lanes, sub
+from .intrinsics import LANES, add, fma, load_lanes, mul, neg, splat, store_lanes, sub
 
 
 # The arithmetic of one mode, shared by the one-copy and the lockstep pass so that both round alike:
@@ -162,7 +162,7 @@ def modes_pass_lockstep(
         if boundary.shape[0] != u_b.shape[0] or boundary.shape[1] != n_copies:
             raise ValueError("modes_pass_lockstep: u_b, y_b and base_b must be (n_boundary, N)")
     plain = a3 == 1.0 and a4 == 1.0 and a5 == 0.0
-    zero = (0.0, 0.0, 0.0, 0.0)
+    zero = splat(0.0)
     for k in range(segment_dof.shape[0]):
         four = segment_dof[k, 2] >= 0
         d0, d1 = np.uint64(segment_dof[k, 0]), np.uint64(segment_dof[k, 1])
