@@ -334,7 +334,8 @@ def _passes_lockstep(
 
 # The lockstep pass's operations per mode and block of four copies, counted in kernels.modal for a
 # beam's segment (four coupling coefficients) with average acceleration, the default case's:
-# 14 multiply-adds, 7 multiplies and 4 additions or subtractions on lanes.
+# 14 multiply-adds, 7 multiplies and 4 additions or subtractions on lanes (and 3 negations, which
+# LLVM folds into multiply-adds or a sign flip).
 @njit
 def _arithmetic_alone(iterations, out):
     """``iterations`` rounds of the lockstep pass's lane operations per mode (the counts above) as
