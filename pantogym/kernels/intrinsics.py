@@ -9,8 +9,8 @@ Why not leave it to LLVM: numba runs LLVM's loop vectoriser, which needs run-tim
 between arrays numba cannot declare disjoint, and leaves LLVM's SLP vectoriser off
 (``NUMBA_SLP_VECTORIZE``), so four copies written out side by side stay scalar. Why a vector type
 of its own rather than a tuple of four floats: a tuple that crosses a loop's back edge (a running
-sum) is split into four scalars there, and rebuilt into a vector at every use, four shuffles each
-time (docs/performance.md).
+sum) is split into four scalars there, and rebuilt into a vector at every use: 30 shuffle
+instructions a mode in the lockstep pass's loop, none with this type (docs/performance.md).
 
 :func:`splat` makes lanes of one scalar; :func:`load_lanes` and :func:`store_lanes` move
 ``a[row, column:column + 4]`` of a C-contiguous float64 matrix (the copy axis last) to and from
