@@ -228,3 +228,22 @@ def test_sb3_adapter_reports_episode_ends_and_ppo_trains_through_it():
     model = sb3.PPO("MlpPolicy", train, n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu")
     model.learn(total_timesteps=512)
     assert model.num_timesteps >= 512
+
+
+def test_a_batch_refuses_a_period_past_the_end_of_a_pass_and_moves_no_copy():
+    from pantogym.simulator import SimulationError
+
+    env = PantographEnv(catenary="en50318-2002", pantograph="en50318-2002", speed_kmh=300.0, disturbances=None)
+    fresh, spent = env.simulator, env._new_simulator()
+    batch = env._new_batch([fresh, spent])
+    spent.step(0.0, spent.steps_left - batch.substeps + 1)  # less than a control period left
+    before = [s.step_index for s in (fresh, spent)]
+    with pytest.raises(SimulationError, match="copy 1 reached the end of its pass; reset it before stepping"):
+        batch.step(np.zeros((2, 1)), np.zeros((2, 1)), threads=False)
+    assert [s.step_index for s in (fresh, spent)] == before  # the copy with periods left did not move either
+    # the last whole period ends the pass: truncated there, with the steps of the pass all run
+    spent.reset()
+    spent.step(0.0, spent.steps_left - batch.substeps)
+    report = batch.step(np.zeros((2, 1)), np.zeros((2, 1)), threads=False)
+    assert report.truncated.tolist() == [False, True] and not report.terminated.any()
+    assert spent.steps_left == 0
