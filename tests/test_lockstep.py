@@ -98,11 +98,16 @@ def test_bench_lockstep_prints_both_paths_per_copy(capsys):
         assert r["ratio"] == pytest.approx(r["one_by_one_us"]["median"] / r["lockstep_us"]["median"])
 
 
-def test_lockstep_pass_refuses_a_partial_block_of_lanes():
+def _pass_model():
+    """The lockstep pass's model arrays of a small case, with its boundary DOFs and modes."""
     sim = Simulator("en50318-2002", "en50318-2002", 300.0, record=False)
     _, params, _, _, _ = sim.kernel_arrays()
     model = params[-1][2:7]
-    n_b, n_q = params[-1][0].shape[1], model[0].shape[0]
+    return model, params[-1][0].shape[1], model[0].shape[0]
+
+
+def test_lockstep_pass_refuses_a_partial_block_of_lanes():
+    model, n_b, n_q = _pass_model()
     boundary = [np.zeros((n_b, 3)) for _ in range(3)]
     modes = [np.zeros((n_q, 3)) for _ in range(4)]
     with pytest.raises(ValueError, match="multiple of intrinsics.LANES"):
@@ -110,10 +115,7 @@ def test_lockstep_pass_refuses_a_partial_block_of_lanes():
 
 
 def test_lockstep_pass_refuses_mode_arrays_of_another_shape():
-    sim = Simulator("en50318-2002", "en50318-2002", 300.0, record=False)
-    _, params, _, _, _ = sim.kernel_arrays()
-    model = params[-1][2:7]
-    n_b, n_q = params[-1][0].shape[1], model[0].shape[0]
+    model, n_b, n_q = _pass_model()
     boundary = [np.zeros((n_b, 4)) for _ in range(3)]
     modes = [np.zeros((n_q, 4)) for _ in range(3)] + [np.zeros((n_q - 1, 4))]  # r_q one mode short
     with pytest.raises(ValueError, match="must be \\(n_modes, N\\)"):

@@ -54,9 +54,10 @@ def _vector(builder, value, typ):
     return builder.shuffle_vector(vector, vector, ir.Constant(ir.VectorType(_I32, LANES), [0] * LANES))
 
 
-def _arithmetic(args, scalar_build, vector_build):
+def _arithmetic(args, scalar_build, vector_build=None):
     """The signature and code generator of an elementwise operation on float64 or Lanes operands;
-    None (no match) for other types."""
+    None (no match) for other types. ``vector_build`` defaults to ``scalar_build`` (LLVM's fmul,
+    fadd, fsub and fneg take vectors as they take scalars)."""
     if not all(a == types.float64 or a == Lanes for a in args):
         return None
     if all(a == types.float64 for a in args):
@@ -66,8 +67,10 @@ def _arithmetic(args, scalar_build, vector_build):
 
         return types.float64(*args), scalar_codegen
 
+    build = scalar_build if vector_build is None else vector_build
+
     def vector_codegen(context, builder, sig, values):
-        return vector_build(builder, *(_vector(builder, v, t) for v, t in zip(values, sig.args)))
+        return build(builder, *(_vector(builder, v, t) for v, t in zip(values, sig.args)))
 
     return Lanes(*args), vector_codegen
 
@@ -93,25 +96,25 @@ def fma(typingctx, a, b, c):
 @intrinsic
 def mul(typingctx, a, b):
     """a * b (scalars or lanes)."""
-    return _arithmetic((a, b), lambda builder, x, y: builder.fmul(x, y), lambda builder, x, y: builder.fmul(x, y))
+    return _arithmetic((a, b), lambda builder, x, y: builder.fmul(x, y))
 
 
 @intrinsic
 def add(typingctx, a, b):
     """a + b (scalars or lanes)."""
-    return _arithmetic((a, b), lambda builder, x, y: builder.fadd(x, y), lambda builder, x, y: builder.fadd(x, y))
+    return _arithmetic((a, b), lambda builder, x, y: builder.fadd(x, y))
 
 
 @intrinsic
 def sub(typingctx, a, b):
     """a - b (scalars or lanes)."""
-    return _arithmetic((a, b), lambda builder, x, y: builder.fsub(x, y), lambda builder, x, y: builder.fsub(x, y))
+    return _arithmetic((a, b), lambda builder, x, y: builder.fsub(x, y))
 
 
 @intrinsic
 def neg(typingctx, a):
     """-a (scalars or lanes): the sign flipped, exact."""
-    return _arithmetic((a,), lambda builder, x: builder.fneg(x), lambda builder, x: builder.fneg(x))
+    return _arithmetic((a,), lambda builder, x: builder.fneg(x))
 
 
 @intrinsic
