@@ -478,7 +478,7 @@ def solve_step(begin_step, update_columns, contact_responses, add_contact_respon
     return STATUS_OK
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def finish_step(context):
     """The last part of a physics step, after the model's ``advance_catenary``: the slack set taken,
     the pantographs moved on, the step recorded; returns STATUS_OK or STATUS_NOT_FINITE."""

@@ -122,7 +122,7 @@ def _advance_catenary(coefficients, u, q1, q2, ubar):
     newmark_advance(u, q1, q2, ubar, c1, c2, a2, a3, a4, a5, 0, u.shape[0])
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _solve_step(context):
     """The full model's first part of a step (:func:`.common.solve_step`)."""
     return solve_step(_begin_step, _update_columns, _contact_responses, _add_contact_responses, context)

@@ -434,7 +434,7 @@ def _advance_catenary(
     )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _solve_step(context):
     """The reduced model's first part of a step (:func:`.common.solve_step`)."""
     return solve_step(_begin_step, _update_columns, _contact_responses, _add_contact_responses, context)
@@ -469,7 +469,7 @@ def _lane_context(actuator_force_n, state, params, work, out, diagnostics, mode_
     return step_context(_arrays, actuator_force_n, state, params, work, out, diagnostics, mode_rows)
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _move_modes(state, work, modes, lane, into_block):
     """A copy's mode states (u, q1, q2 from the boundary DOFs on) and mode rows (``work`` row 3)
     into lane ``lane`` of its block's ``modes`` (4, n_q, LANES), or back from it."""
@@ -483,7 +483,7 @@ def _move_modes(state, work, modes, lane, into_block):
             u[n_b + j], q1[n_b + j], q2[n_b + j], rows[j] = modes[0, j, lane], modes[1, j, lane], modes[2, j, lane], modes[3, j, lane]
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _lane_boundary(advance_arrays, boundary, lane):
     """A copy's step before the mode pass (:func:`_advance_boundary`), and its boundary values into
     lane ``lane`` of its block's ``boundary`` (3, n_b, LANES) = (u_b, y_b, base_b)."""
@@ -499,6 +499,35 @@ def _lane_boundary(advance_arrays, boundary, lane):
         boundary[0, i, lane] = u[i]
         boundary[1, i, lane] = y_b[i]
         boundary[2, i, lane] = base_b[i]
+
+
+@njit(cache=True, forceinline=True)
+def _lane_begin(lane_arrays, lane, state, work, modes, boundary, status):
+    """Lane ``lane``'s step up to the block's mode pass, if the copy still runs (``status``); a copy
+    that fails here takes its mode state back from the block."""
+    if status[lane] != STATUS_OK:
+        return
+    context, advance_arrays = lane_arrays
+    status[lane] = _solve_step(context)
+    if status[lane] == STATUS_OK:
+        _lane_boundary(advance_arrays, boundary, lane)
+    else:
+        _move_modes(state, work, modes, lane, False)
+
+
+@njit(cache=True, forceinline=True)
+def _lane_end(lane_arrays, lane, state, work, modes, boundary, status):
+    """Lane ``lane``'s step after the block's mode pass: its boundary right-hand side from the block,
+    then :func:`.common.finish_step`."""
+    if status[lane] != STATUS_OK:
+        return
+    context, advance_arrays = lane_arrays
+    base_b = advance_arrays[14]
+    for i in range(base_b.shape[0]):
+        base_b[i] = boundary[2, i, lane]
+    status[lane] = finish_step(context)
+    if status[lane] != STATUS_OK:
+        _move_modes(state, work, modes, lane, False)
 
 
 @njit(cache=True)
@@ -530,28 +559,17 @@ def advance_modal_lockstep(n_steps, actuator_force_n, states, params, works, out
     coefficients = lanes[0][0][5]
     alpha, gamma = coefficients[4], coefficients[6]
     a2, a3, a4, a5, c1, c2 = coefficients[3], coefficients[8], coefficients[9], coefficients[10], coefficients[11], coefficients[12]
+    # each lane by its own call: indexed at run time, the tuple of lanes would be copied whole at
+    # every step (about 12 kB of array descriptors a lane)
     for _ in range(n_steps):
         for lane in range(LANES):
-            if status[lane] == STATUS_OK:
-                context, advance_arrays = lanes[lane]
-                status[lane] = _solve_step(context)
-                if status[lane] == STATUS_OK:
-                    _lane_boundary(advance_arrays, boundary, lane)
-                else:
-                    _move_modes(states[lane], works[lane], modes, lane, False)
+            _lane_begin(lanes[lane], lane, states[lane], works[lane], modes, boundary, status)
         modes_pass_lockstep(
             alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, boundary[0],
             boundary[1], boundary[2], modes[0], modes[1], modes[2], modes[3],
         )  # fmt: skip
         for lane in range(LANES):
-            if status[lane] == STATUS_OK:
-                context, advance_arrays = lanes[lane]
-                base_b = advance_arrays[14]
-                for i in range(base_b.shape[0]):
-                    base_b[i] = boundary[2, i, lane]
-                status[lane] = finish_step(context)
-                if status[lane] != STATUS_OK:
-                    _move_modes(states[lane], works[lane], modes, lane, False)
+            _lane_end(lanes[lane], lane, states[lane], works[lane], modes, boundary, status)
     for lane in range(LANES):
         if status[lane] == STATUS_OK:
             _move_modes(states[lane], works[lane], modes, lane, False)
