@@ -17,8 +17,6 @@ import scipy.signal
 from ..config import ActuatorConfig
 from ..kernels import control
 from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK, newmark_coefficients
-from ..kernels.intrinsics import LANES
-from ..kernels.modal import advance_modal
 from ..metrics import MEASUREMENT_BAND_HZ, MIN_STATISTICS_SAMPLES, section_mask
 from ..simulator import SimulationError, Simulator
 
@@ -199,14 +197,6 @@ class ControlBatch:
                 self._copies = control.new_copy_list(copy)
             else:
                 control.append_copy(self._copies, copy)
-        self._in_lockstep = np.array([self._shares_mode_pass(i) for i in range(self.n_copies)])
-        n_b, n = sim.kernel_arrays()[1][0].shape[1], sim.kernel_arrays()[0][0].shape[0]
-        n_blocks = self.n_copies // LANES if sim.kernel is advance_modal else 0
-        # the lockstep blocks' scratch (kernels.control.control_step): four copies' mode states and
-        # rows, and their boundary values, each copy in its lane
-        self._lockstep_modes = np.zeros((n_blocks, 4, n - n_b, LANES))
-        self._lockstep_boundary = np.zeros((n_blocks, 3, n_b, LANES))
-        self._no_blocks = (self._lockstep_modes[:0], self._lockstep_boundary[:0])
         self._status = np.zeros(self.n_copies, dtype=np.int64)
         self._all_active = np.ones(self.n_copies, dtype=np.bool_)
         self._all_active.flags.writeable = False
@@ -245,21 +235,9 @@ class ControlBatch:
             a.flags.writeable = False
         return params
 
-    def _shares_mode_pass(self, i: int) -> bool:
-        """Whether copy ``i``'s mode pass is copy 0's (its arrays and coefficients), so that the two can
-        go in lockstep (``kernels.modal.advance_modal_lockstep`` reads copy 0's). A drawn line
-        (realistic world) keeps the design line's modes; a copy on another design would not."""
-        if i == 0:
-            return True
-        own, first = self.simulators[i].kernel_arrays()[1], self.simulators[0].kernel_arrays()[1]
-        if own[0].shape != first[0].shape or any(own[6][k] != first[6][k] for k in (0, 1, 5)):  # n_b; dt, Rayleigh alpha, Newmark gamma
-            return False
-        return all(a.shape == b.shape and np.array_equal(a, b) for a, b in zip(own[-1][2:7], first[-1][2:7]))
-
     def refresh_copy(self, i: int) -> None:
         """Take copy ``i``'s simulator's arrays anew (after :meth:`Simulator.redraw` drew a new plant)."""
         control.set_copy(self._copies, i, self._copy_tuple(i))
-        self._in_lockstep[i] = self._shares_mode_pass(i)
 
     def reset_copy(self, i: int, noise_n: np.ndarray, *, restart_simulator: bool = True) -> np.ndarray:
         """Restart copy ``i`` (simulator, actuator, filters) and return its first observation."""
@@ -296,8 +274,7 @@ class ControlBatch:
         forces = np.zeros((self.n_copies, 2, self.simulators[0].n_simulated_pantographs))
         self._status[:] = STATUS_OK
         threads = threads and self.n_copies > 1  # one copy: no thread launch
-        blocks = (self._lockstep_modes, self._lockstep_boundary) if self._in_lockstep.all() else self._no_blocks
-        control.control_step(threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, forces, self._status, *blocks)
+        control.control_step(threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, forces, self._status)
         if self._status.any():  # STATUS_OK is 0
             i = int(np.flatnonzero(self._status)[0])
             what = "a non-finite state" if self._status[i] == STATUS_NOT_FINITE else "a system that is not positive definite"

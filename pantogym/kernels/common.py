@@ -39,7 +39,6 @@ import numpy as np
 from numba import njit
 
 from .banded import band_ldl, band_ldl_solve
-from .intrinsics import borrowed
 
 STATUS_OK = 0
 STATUS_NOT_FINITE = 1
@@ -379,123 +378,10 @@ def step_scratch(n_dofs: int, n_droppers: int, n_pantographs: int, n_masses: int
 # inlined (numba IR) into each model's kernel: the model's functions are then plain calls, not
 # values (a function passed on as a value is a pointer, which numba's on-disk cache cannot keep)
 @njit(cache=True, inline="always")
-def step_context(model_arrays, actuator_force_n, state, params, work, out, diagnostics, mode_rows):
-    """What the steps of one call work on, picked once per call (see :func:`advance_steps`):
-    (the step context, for :func:`solve_step` and :func:`finish_step`; the arrays of the model's
-    ``advance_catenary``). ``mode_rows``: where the model keeps its mode rows, None for its own
-    work row (the lockstep keeps them in its block, ``kernels.modal``)."""
-    u, q1, q2, slack, factor, factor_slack, columns, column_key, int_state, z, zv, za, contact_force_n = state
-    taut, droppers, geometry, support_dofs, pantographs, loads, scalars, _ = params
-    dt = scalars[0]
-    newmark_gamma = scalars[5]
-    a0, a1, a2, a3, a4, a5, c1, c2 = newmark_coefficients(dt, newmark_gamma)
-    alpha, beta_r = scalars[1], scalars[2]
-    stiffness_factor = 1.0 + a1 * beta_r
-    coefficients = (dt, a0, a1, a2, alpha, beta_r, a0 + a1 * alpha, stiffness_factor, a3, a4, a5, c1, c2)
-    n_b = taut.shape[1]
-    rows = (work[0][0, :n_b], work[0][1, :n_b], work[0][2, :n_b])  # the right-hand side, with the slack forces, the solution
-    scratch = work[1]
-    p_effective_inverse, pantograph_wire = pantographs[2], pantographs[7]
-    head_compliance, gap0, coupling, force = scratch[8], scratch[9], scratch[10], scratch[11]
-    contact = (pantograph_wire, scratch[5], scratch[4], scratch[2], scratch[3], scratch[6])
-    model_rows, begin_arrays, column_arrays, response_arrays, add_arrays, advance_arrays = model_arrays(
-        params[7], work, state, contact, (scratch[7], gap0, coupling, force), coefficients, mode_rows
-    )
-    head = z.shape[1] - 1
-    for p in range(z.shape[0]):
-        head_compliance[p] = p_effective_inverse[head, head]
-    # the call's first step: a step's index in ``actuator_force_n`` and ``out`` is the counter's advance since
-    first_step = int_state[0]
-    context = (
-        state, params, scratch, rows, model_rows, coefficients, (a0, a1, a2, a3, a4, a5, newmark_gamma), first_step, actuator_force_n,
-        out, diagnostics, begin_arrays, column_arrays, response_arrays, add_arrays,
-    )  # fmt: skip
-    return borrowed(context), borrowed(advance_arrays)
-
-
-@njit(cache=True, inline="always")
-def solve_step(begin_step, update_columns, contact_responses, add_contact_responses, context):
-    """The first part of a physics step (inlined into each model's ``solve_step`` part): predict the
-    pantographs, find the contact points, build the right-hand side, and iterate on the slack-dropper
-    set (factor, solve, contact forces, check the droppers) until it holds; returns STATUS_OK or
-    STATUS_NOT_POSITIVE_DEFINITE. The model's ``advance_catenary`` and :func:`finish_step` follow."""
-    state, params, scratch, rows, model_rows, coefficients, newmark, first_step, actuator_force_n, out, diagnostics = context[:11]
-    begin_arrays, column_arrays, response_arrays, add_arrays = context[11:]
-    u, q1, q2, slack, factor, factor_slack, columns, column_key, int_state, z, zv, za, contact_force_n = state
-    taut, droppers, geometry, support_dofs, pantographs, loads, scalars, _ = params
-    dropper_c, dropper_m, dropper_k, dropper_t0 = droppers
-    station_x, contact_dofs, contact_height, contact_slope, is_beam = geometry
-    p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, start_x, velocity, pantograph_wire = pantographs
-    trial, new_slack, dofs, values, n_values, elements, static_height, z0, head_compliance, gap0, coupling, force, zone_load, rp, pivots = (
-        scratch
-    )  # fmt: skip
-    rhs, rr, solution = rows
-    a0, a1, a2, a3, a4, a5, _ = newmark
-    dt, beta_r, stiffness_factor = coefficients[0], coefficients[5], coefficients[7]
-    n_b = rhs.shape[0]
-    k_step = int_state[0] + 1
-    t = k_step * dt
-    predict_pantographs(
-        z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n[int_state[0] - first_step],
-        loads[0], k_step, a0, a1, a2, a3, a4, a5, z0, rp,
-    )  # fmt: skip
-    for p in range(z.shape[0]):
-        w = pantograph_wire[p]
-        e, nv = contact_shape(start_x[p] + velocity[p] * t, station_x, contact_dofs, w, is_beam, dofs, values, p)
-        n_values[p] = nv
-        elements[p] = e
-        static_height[p] = static_height_at(e, nv, values, p, contact_height, contact_slope, w, is_beam)
-    begin_step(*begin_arrays)
-    add_wire_loads(rhs, model_rows, n_b, t, scalars[4], loads[1], loads[2], loads[3], loads[4], zone_load)
-
-    # The slack set: solve with a trial set, check every dropper, until they agree.
-    for d in range(trial.shape[0]):
-        trial[d] = slack[d]
-    converged = False
-    iterations = 0
-    while iterations < int(scalars[6]):
-        iterations += 1
-        positive, refactored = ensure_factor(
-            int_state, factor_slack, trial, taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics, pivots
-        )
-        if not positive:
-            return STATUS_NOT_POSITIVE_DEFINITE
-        if refactored:
-            column_key[:] = -1
-        update_columns(*column_arrays)
-        rr[:] = rhs
-        add_slack_forces(rr, trial, dropper_c, dropper_m, dropper_k, dropper_t0, beta_r, q2)
-        band_ldl_solve(factor, rr, solution)
-        contact_responses(*response_arrays)
-        solve_contact(gap0, coupling, head_compliance, scalars[3], force)
-        add_contact_responses(*add_arrays)
-        if check_droppers(
-            solution, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations
-        ):
-            converged = True
-            break
-    count_iterations(diagnostics, iterations, converged)
-    return STATUS_OK
-
-
-@njit(cache=True, forceinline=True)
-def finish_step(context):
-    """The last part of a physics step, after the model's ``advance_catenary``: the slack set taken,
-    the pantographs moved on, the step recorded; returns STATUS_OK or STATUS_NOT_FINITE."""
-    state, params, scratch, newmark, first_step, out = context[0], context[1], context[2], context[6], context[7], context[9]
-    slack, int_state, z, zv, za, contact_force_n, u = state[3], state[8], state[9], state[10], state[11], state[12], state[0]
-    a0, _, a2, a3, _, _, newmark_gamma = newmark
-    trial, z0, force = scratch[0], scratch[7], scratch[11]
-    step = int_state[0] - first_step
-    slack[:] = trial
-    finite = update_pantographs(z, zv, za, z0, params[4][2], force, a0, a2, a3, newmark_gamma, params[6][0])
-    record_step(step, force, z, u, params[3], contact_force_n, out[0], out[2], out[1])
-    int_state[0] += 1
-    return STATUS_OK if finite else STATUS_NOT_FINITE
-
-
-@njit(cache=True, inline="always")
-def advance_steps(model_arrays, model_solve_step, advance_catenary, n_steps, actuator_force_n, state, params, work, out, diagnostics):
+def advance_steps(
+    model_arrays, begin_step, update_columns, contact_responses, add_contact_responses, advance_catenary,
+    n_steps, actuator_force_n, state, params, work, out, diagnostics,
+):  # fmt: skip
     """Advance ``n_steps`` physics steps of a catenary model with N pantographs; returns a STATUS_* code.
 
     ``actuator_force_n`` (n_steps, n_p): the force of each pantograph's actuator at each step (N).
@@ -563,13 +449,91 @@ def advance_steps(model_arrays, model_solve_step, advance_catenary, n_steps, act
     The step parts are compiled functions (``njit(cache=True)``), not ``inline="always"``: that
     would bind their arguments to new variables, counted at every step.
     """
-    context, advance_arrays = step_context(model_arrays, actuator_force_n, state, params, work, out, diagnostics, None)
-    for _ in range(n_steps):
-        status = model_solve_step(context)
-        if status != STATUS_OK:
-            return status
+    u, q1, q2, slack, factor, factor_slack, columns, column_key, int_state, z, zv, za, contact_force_n = state
+    taut, droppers, geometry, support_dofs, pantographs, loads, scalars, _ = params
+    dropper_c, dropper_m, dropper_k, dropper_t0 = droppers
+    station_x, contact_dofs, contact_height, contact_slope, is_beam = geometry
+    p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, start_x, velocity, pantograph_wire = pantographs
+    pantograph_load = loads[0]
+    force_out, uplift_out, head_out = out
+    dt = scalars[0]
+    alpha = scalars[1]
+    beta_r = scalars[2]
+    k_c = scalars[3]
+    newmark_gamma = scalars[5]
+    a0, a1, a2, a3, a4, a5, c1, c2 = newmark_coefficients(dt, newmark_gamma)
+    gamma = a0 + a1 * alpha
+    stiffness_factor = 1.0 + a1 * beta_r
+    coefficients = (dt, a0, a1, a2, alpha, beta_r, gamma, stiffness_factor, a3, a4, a5, c1, c2)
+    n_b = taut.shape[1]
+    n_d = dropper_c.shape[0]
+    n_p, n_m = z.shape
+    head = n_m - 1
+    rhs = work[0][0, :n_b]
+    rr = work[0][1, :n_b]
+    solution = work[0][2, :n_b]
+    trial, new_slack, dofs, values, n_values, elements, static_height, z0, head_compliance, gap0, coupling, force, zone_load, rp, pivots = (
+        work[1]
+    )  # fmt: skip
+    contact = (pantograph_wire, elements, n_values, dofs, values, static_height)
+    wire_load_dt = scalars[4]
+    max_iterations = int(scalars[6])
+    wire_load_series, wire_load_rows, wire_load_cols, wire_load_values = loads[1:]
+    mode_rows, begin_arrays, column_arrays, response_arrays, add_arrays, advance_arrays = model_arrays(
+        params[7], work, state, contact, (z0, gap0, coupling, force), coefficients
+    )
+    for p in range(n_p):
+        head_compliance[p] = p_effective_inverse[head, head]
+
+    for step in range(n_steps):
+        k_step = int_state[0] + 1
+        t = k_step * dt
+        predict_pantographs(
+            z, zv, za, p_mass, p_damping, p_effective_inverse, p_static_force, actuator_mass, actuator_force_n[step], pantograph_load,
+            k_step, a0, a1, a2, a3, a4, a5, z0, rp,
+        )  # fmt: skip
+        for p in range(n_p):
+            w = pantograph_wire[p]
+            e, nv = contact_shape(start_x[p] + velocity[p] * t, station_x, contact_dofs, w, is_beam, dofs, values, p)
+            n_values[p] = nv
+            elements[p] = e
+            static_height[p] = static_height_at(e, nv, values, p, contact_height, contact_slope, w, is_beam)
+        begin_step(*begin_arrays)
+        add_wire_loads(rhs, mode_rows, n_b, t, wire_load_dt, wire_load_series, wire_load_rows, wire_load_cols, wire_load_values, zone_load)
+
+        # The slack set: solve with a trial set, check every dropper, until they agree.
+        for d in range(n_d):
+            trial[d] = slack[d]
+        converged = False
+        iterations = 0
+        while iterations < max_iterations:
+            iterations += 1
+            positive, refactored = ensure_factor(
+                int_state, factor_slack, trial, taut, factor, dropper_c, dropper_m, dropper_k, stiffness_factor, diagnostics, pivots
+            )
+            if not positive:
+                return STATUS_NOT_POSITIVE_DEFINITE
+            if refactored:
+                column_key[:] = -1
+            update_columns(*column_arrays)
+            rr[:] = rhs
+            add_slack_forces(rr, trial, dropper_c, dropper_m, dropper_k, dropper_t0, beta_r, q2)
+            band_ldl_solve(factor, rr, solution)
+            contact_responses(*response_arrays)
+            solve_contact(gap0, coupling, head_compliance, k_c, force)
+            add_contact_responses(*add_arrays)
+            if check_droppers(
+                solution, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, iterations
+            ):
+                converged = True
+                break
+        count_iterations(diagnostics, iterations, converged)
+
         advance_catenary(*advance_arrays)
-        status = finish_step(context)
-        if status != STATUS_OK:
-            return status
+        slack[:] = trial
+        finite = update_pantographs(z, zv, za, z0, p_effective_inverse, force, a0, a2, a3, newmark_gamma, dt)
+        record_step(step, force, z, u, support_dofs, contact_force_n, force_out, head_out, uplift_out)
+        int_state[0] = k_step
+        if not finite:
+            return STATUS_NOT_FINITE
     return STATUS_OK

@@ -31,8 +31,7 @@ from numba.typed import List
 
 from .common import STATUS_OK, STATUS_PAST_END
 from .exact import advance_exact
-from .intrinsics import LANES
-from .modal import advance_modal, advance_modal_lockstep
+from .modal import advance_modal
 from .signals import actuator_response, filter_contact_forces
 
 # env_params[1], the float scalars
@@ -77,29 +76,6 @@ def _advance_overload(n_steps, forces, sim_state, sim_params, sim_work, out, dia
 
     def exact(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics):
         return advance_exact(n_steps, forces, sim_state, sim_params, sim_work, out, diagnostics)
-
-    return exact
-
-
-def _advance_lockstep(n_steps, forces, states, params, works, outs, diagnostics, modes, boundary, status):  # pragma: no cover - typing stub
-    raise NotImplementedError
-
-
-@overload(_advance_lockstep)
-def _advance_lockstep_overload(n_steps, forces, states, params, works, outs, diagnostics, modes, boundary, status):
-    """The lockstep kernel of a block of copies (``modal.advance_modal_lockstep``), chosen while
-    typing; the exact model has none (the batch never gives it blocks), and steps its copies one
-    after another here."""
-    if len(works.types[0].types[2]) > 0:
-
-        def modal(n_steps, forces, states, params, works, outs, diagnostics, modes, boundary, status):
-            advance_modal_lockstep(n_steps, forces, states, params, works, outs, diagnostics, modes, boundary, status)
-
-        return modal
-
-    def exact(n_steps, forces, states, params, works, outs, diagnostics, modes, boundary, status):
-        for lane in range(LANES):
-            status[lane] = advance_exact(n_steps, forces[lane], states[lane], params[lane], works[lane], outs[lane], diagnostics[lane])
 
     return exact
 
@@ -232,12 +208,10 @@ def observe(env_state, sim_state, env_params, noise_n, obs):
 
 
 @njit(cache=True)
-def _control_begin(n_sub, action, copy):
-    """A copy's control period up to the physics: the actuator's forces over the period (n_sub,
-    n_p) in N and the simulator's record columns the period fills (its ``out``)."""
-    env_state, sim_state, _, records, _, _, env_params = copy
-    actuator_force, queue, queue_index, _, _, effort_sq = env_state[:6]
-    controlled, floats = env_params[0], env_params[1]
+def _control_step_one(n_sub, action, noise_n, copy, obs, terms, forces_out):
+    env_state, sim_state, sim_work, records, diagnostics, sim_params, env_params = copy
+    actuator_force, queue, queue_index, reward_state, sensor_state, effort_sq = env_state[:6]
+    controlled, floats, ints = env_params[0], env_params[1], env_params[2]
     n_p = actuator_force.shape[0]
     limit = floats[P_FORCE_LIMIT_N]
     command = np.zeros(n_p)
@@ -256,16 +230,8 @@ def _control_begin(n_sub, action, copy):
         for p in range(n_p):
             effort_sq[p] += forces[k, p] * forces[k, p]
     start = sim_state[SIM_INT_STATE][0]
-    return forces, (records[0][:, start : start + n_sub], records[1][:, start : start + n_sub], records[2][:, start : start + n_sub])
-
-
-@njit(cache=True)
-def _control_end(n_sub, action, noise_n, copy, out, obs, terms, forces_out):
-    """A copy's control period after the physics: filters, reward terms, forces and observation."""
-    env_state, sim_state, _, _, _, _, env_params = copy
-    actuator_force, reward_state, sensor_state = env_state[0], env_state[3], env_state[4]
-    floats, ints = env_params[1], env_params[2]
-    n_p = actuator_force.shape[0]
+    out = (records[0][:, start : start + n_sub], records[1][:, start : start + n_sub], records[2][:, start : start + n_sub])
+    status = _advance(n_sub, forces, sim_state, sim_params, sim_work, out, diagnostics)
     raw = out[0]
     filtered = np.empty((n_p, n_sub))
     filter_contact_forces(raw, env_params[11], reward_state, sensor_state, floats[P_SENSOR_DECAY], filtered)
@@ -296,73 +262,29 @@ def _control_end(n_sub, action, noise_n, copy, out, obs, terms, forces_out):
         forces_out[0, p] = sim_state[SIM_FORCE][p]
         forces_out[1, p] = actuator_force[p]
     observe(env_state, sim_state, env_params, noise_n, obs)
-
-
-@njit(cache=True)
-def _control_step_one(n_sub, action, noise_n, copy, obs, terms, forces_out):
-    forces, out = _control_begin(n_sub, action, copy)
-    status = _advance(n_sub, forces, copy[1], copy[5], copy[2], out, copy[4])
-    _control_end(n_sub, action, noise_n, copy, out, obs, terms, forces_out)
     return status
 
 
-@njit(cache=True)
-def _control_step_block(n_sub, block, actions, noise_n, copies, obs, terms, forces_out, status, modes, boundary):
-    """One control period of the ``LANES`` copies ``block`` (their indices), their physics in
-    lockstep (``modal.advance_modal_lockstep``; ``modes``, ``boundary``: the block's scratch)."""
-    c0, c1, c2, c3 = copies[block[0]], copies[block[1]], copies[block[2]], copies[block[3]]
-    f0, o0 = _control_begin(n_sub, actions[block[0]], c0)
-    f1, o1 = _control_begin(n_sub, actions[block[1]], c1)
-    f2, o2 = _control_begin(n_sub, actions[block[2]], c2)
-    f3, o3 = _control_begin(n_sub, actions[block[3]], c3)
-    lane_status = np.zeros(LANES, dtype=np.int64)
-    _advance_lockstep(
-        n_sub, (f0, f1, f2, f3), (c0[1], c1[1], c2[1], c3[1]), (c0[5], c1[5], c2[5], c3[5]), (c0[2], c1[2], c2[2], c3[2]),
-        (o0, o1, o2, o3), (c0[4], c1[4], c2[4], c3[4]), modes, boundary, lane_status,
-    )  # fmt: skip
-    for lane, (copy, out) in enumerate(((c0, o0), (c1, o1), (c2, o2), (c3, o3))):
-        i = block[lane]
-        _control_end(n_sub, actions[i], noise_n[i], copy, out, obs[i], terms[i], forces_out[i])
-        status[i] = lane_status[lane]
-
-
 @njit(cache=True, parallel=True)
-def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, forces_out, status, modes, boundary):
+def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, forces_out, status):
     """Advance every copy where ``active`` (n,) is true by one control period of ``n_sub`` physics steps.
 
     ``actions`` (n, n_c): clipped commands as fractions of the force limit; ``noise_n`` (n, n_p):
     sensor noise for the new observations; out: ``obs`` (n, n_obs) float32, ``terms`` (n, 4) =
     (force term, loss term, effort term, 1 if a head left the wire), ``forces_out`` (n, 2, n_p) =
     (raw contact force at the last physics step, actuator force) in N, ``status`` (n,) STATUS_*.
-    ``threads``: spread the work over numba's threads (else one after the other, same results).
-
-    Lockstep: the active copies go in blocks of ``LANES`` (in order; the rest one by one), each
-    block's physics in lockstep, with ``modes`` (n_blocks, 4, n_q, LANES) and ``boundary``
-    (n_blocks, 3, n_b, LANES) as the blocks' scratch (``modal.advance_modal_lockstep``; the copies
-    must share the mode pass's arrays). With no blocks of scratch (``modes.shape[0] == 0``), every
-    copy alone. Same results either way.
+    ``threads``: spread the copies over numba's threads (else one after the other, same results).
     """
-    order = np.flatnonzero(active)
-    n_blocks = min(order.shape[0] // LANES, modes.shape[0])
-    n_work = n_blocks + order.shape[0] - n_blocks * LANES
+    n = len(copies)
     if threads:
-        for w in prange(n_work):
-            _control_work(np.int64(w), n_blocks, order, n_sub, actions, noise_n, copies, obs, terms, forces_out, status, modes, boundary)
+        for i in prange(n):
+            if active[i]:
+                copy = copies[np.int64(i)]  # prange counts in uint64; the typed list wants a signed index
+                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copy, obs[i], terms[i], forces_out[i])
     else:
-        for w in range(n_work):
-            _control_work(w, n_blocks, order, n_sub, actions, noise_n, copies, obs, terms, forces_out, status, modes, boundary)
-
-
-@njit(cache=True)
-def _control_work(w, n_blocks, order, n_sub, actions, noise_n, copies, obs, terms, forces_out, status, modes, boundary):
-    """Work item ``w`` of :func:`control_step`: block ``w`` (w < n_blocks), else one copy."""
-    if w < n_blocks:
-        _control_step_block(
-            n_sub, order[w * LANES : (w + 1) * LANES], actions, noise_n, copies, obs, terms, forces_out, status, modes[w], boundary[w]
-        )
-    else:
-        i = order[n_blocks * LANES + w - n_blocks]
-        status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copies[i], obs[i], terms[i], forces_out[i])
+        for i in range(n):
+            if active[i]:
+                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copies[i], obs[i], terms[i], forces_out[i])
 
 
 @njit(cache=True)

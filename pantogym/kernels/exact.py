@@ -26,13 +26,13 @@ from __future__ import annotations
 from numba import njit
 
 from .banded import band_ldl_solve_many, band_symmetric_matvec2
-from .common import advance_steps, newmark_advance, solve_step
+from .common import advance_steps, newmark_advance
 
 
 @njit(cache=True)
-def _arrays(model, work, state, contact, step_arrays, coefficients, mode_rows):
+def _arrays(model, work, state, contact, step_arrays, coefficients):
     """The model's part once per call (see common.advance_steps): the arrays of each step part, in
-    its argument order (``mode_rows``: unused, the model has no modes)."""
+    its argument order."""
     mass_band, damping_band = model
     r, ubar = work[0][0], work[0][2]  # the right-hand side, the solution
     u, q1, q2, factor, columns, column_element = state[0], state[1], state[2], state[4], state[6], state[7]
@@ -122,12 +122,6 @@ def _advance_catenary(coefficients, u, q1, q2, ubar):
     newmark_advance(u, q1, q2, ubar, c1, c2, a2, a3, a4, a5, 0, u.shape[0])
 
 
-@njit(cache=True, forceinline=True)
-def _solve_step(context):
-    """The full model's first part of a step (:func:`.common.solve_step`)."""
-    return solve_step(_begin_step, _update_columns, _contact_responses, _add_contact_responses, context)
-
-
 @njit(cache=True)
 def advance_exact(n_steps, actuator_force_n, state, params, work, out, diagnostics):
     """Advance ``n_steps`` physics steps of the full FE model (:func:`.common.advance_steps`, whose
@@ -140,4 +134,7 @@ def advance_exact(n_steps, actuator_force_n, state, params, work, out, diagnosti
     n) hold S^-1 N at the FE DOFs of each pantograph's element, ``column_key`` (n_p,) that element
     (of the pantograph's wire).
     """
-    return advance_steps(_arrays, _solve_step, _advance_catenary, n_steps, actuator_force_n, state, params, work, out, diagnostics)
+    return advance_steps(
+        _arrays, _begin_step, _update_columns, _contact_responses, _add_contact_responses, _advance_catenary,
+        n_steps, actuator_force_n, state, params, work, out, diagnostics,
+    )  # fmt: skip

@@ -167,31 +167,3 @@ def store_lanes(typingctx, array, row, column, values):
         return context.get_dummy_value()
 
     return types.none(array, row, column, values), codegen
-
-
-def _borrow(context, builder, typ, value):
-    """``value`` with every array in it (through nested tuples) holding no memory information."""
-    if isinstance(typ, types.Array):
-        array = context.make_array(typ)(context, builder, value=value)
-        array.meminfo = cgutils.get_null_value(array.meminfo.type)
-        array.parent = cgutils.get_null_value(array.parent.type)
-        return array._getvalue()
-    if isinstance(typ, types.BaseTuple):
-        for i, element in enumerate(typ):
-            value = builder.insert_value(value, _borrow(context, builder, element, builder.extract_value(value, i)), i)
-    return value
-
-
-@intrinsic
-def borrowed(typingctx, value):
-    """``value`` (an array, or a tuple of arrays, tuples and scalars) with its arrays' reference
-    counts left out: each array the same view of the same memory, without the memory information
-    numba counts references on. Numba counts a reference (an atomic add, and another when it dies)
-    for every array bound to a variable, and keeps the pair where a call between may raise, as at
-    every step of the step skeleton (``common.step_context``). For arrays whose owner outlives every
-    use: the caller keeps the originals alive, and nothing borrowed is returned to Python or stored."""
-
-    def codegen(context, builder, sig, args):
-        return _borrow(context, builder, sig.args[0], args[0])
-
-    return value(value), codegen

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from .banded import band_ldl_solve_many, band_symmetric_matvec2
-from .common import STATUS_OK, advance_steps, finish_step, newmark_advance, solve_step, step_context
+from .common import advance_steps, newmark_advance
 from .intrinsics import LANES, add, fma, load_lanes, mul, neg, splat, store_lanes, sub
 
 
@@ -59,16 +59,6 @@ def _mode_rows(q1_j, q2_j, coupled_y, damping, alpha, gamma, inverse_d):
 
 # forceinline: inlined into _advance_catenary, which then calls nothing (see the docstring of .common)
 @njit(cache=True, forceinline=True)
-def _boundary_rows(q1, q2, alpha, mass_band, damping_band, y_b, base_b):
-    """The boundary rows of the next right-hand side before the modes' columns, base_b = M q1_b + C q2_b,
-    and y_b = q1_b + alpha q2_b, which the modes couple to (see :func:`_modes_pass`)."""
-    n_b = base_b.shape[0]
-    band_symmetric_matvec2(mass_band, q1[:n_b], damping_band, q2[:n_b], base_b, True)
-    for i in range(n_b):
-        y_b[i] = fma(alpha, q2[i], q1[i])
-
-
-@njit(cache=True, forceinline=True)
 def _modes_pass(
     advance, u, q1, q2, alpha, gamma, c1, c2, a2, a3, a4, a5, mass_band, damping_band, mode_damping, mode_inverse_d, segment_start,
     segment_dof,
@@ -90,21 +80,15 @@ def _modes_pass(
     copy alone. These are the products the contraction had fused in the simulator's kernel, so the
     results stayed the same to the bit.
     """
-    _boundary_rows(q1, q2, alpha, mass_band, damping_band, y_b, base_b)
-    _modes_loop(
-        advance, u, q1, q2, alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, y_b,
-        base_b, r_q,
-    )  # fmt: skip
-
-
-@njit(cache=True, forceinline=True)
-def _modes_loop(
-    advance, u, q1, q2, alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, y_b,
-    base_b, r_q,
-):  # fmt: skip
-    """The modes' part of :func:`_modes_pass`, after its boundary rows (:func:`_boundary_rows`)."""
     n_b = base_b.shape[0]
     plain = a3 == 1.0 and a4 == 1.0 and a5 == 0.0
+    band_symmetric_matvec2(mass_band, q1[:n_b], damping_band, q2[:n_b], base_b, True)
+    for i in range(n_b):
+        y_b[i] = fma(alpha, q2[i], q1[i])
+    # Unsigned indices: numba wraps a negative signed index around, a test and an add per access
+    # that LLVM keeps for indices read from arrays (the segment's DOFs and mode range); unsigned,
+    # the inner loop is 40 instructions instead of 85, the same arithmetic. (uint64 with int64 is
+    # float64 in numba, so every index here is uint64.)
     n_b_u = np.uint64(n_b)
     for k in range(segment_dof.shape[0]):
         # a string's segment couples to two boundary DOFs, a beam's to four (slots 2, 3: rotations);
@@ -220,7 +204,7 @@ def modes_pass_lockstep(
 
 
 @njit(cache=True)
-def _arrays(model, work, state, contact, step_arrays, coefficients, mode_rows):
+def _arrays(model, work, state, contact, step_arrays, coefficients):
     """The model's part once per call (see common.advance_steps): the state's right-hand side,
     base_b and r_q, made if ``work`` does not hold it yet (``int_state[2]``: the steps keep it up
     to date), and the arrays of each step part, in its argument order. From the model's own work
@@ -239,11 +223,7 @@ def _arrays(model, work, state, contact, step_arrays, coefficients, mode_rows):
     wires, elements, n_shape, _, shape, static_height = contact
     n_p, n_b = response_b.shape
     n_q = rows.shape[1] - n_b
-    base_b, ubar_b, y_b = rows[0, :n_b], rows[2, :n_b], rows[4, :n_b]
-    if mode_rows is None:
-        r_q = rows[3, :n_q]
-    else:
-        r_q = mode_rows
+    base_b, ubar_b, r_q, y_b = rows[0, :n_b], rows[2, :n_b], rows[3, :n_q], rows[4, :n_b]
     alpha, gamma = coefficients[4], coefficients[6]
     a2, a3, a4, a5, c1, c2 = coefficients[3], coefficients[8], coefficients[9], coefficients[10], coefficients[11], coefficients[12]
     if int_state[2] == 0:  # the state's right-hand side, kept from step to step in ``work``
@@ -394,15 +374,14 @@ def _add_contact_responses(response_b, ubar_b, force):
         ubar_b[i] = s
 
 
-@njit(cache=True, forceinline=True)
-def _advance_boundary(
-    coefficients, boundary_mass_band, boundary_damping_band, element_mode_start, element_mode_count, wires, elements, n_shape, g_q,
-    base_b, ubar_b, r_q, y_b, u, q1, q2, force,
+@njit(cache=True)
+def _advance_catenary(
+    coefficients, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass,
+    element_mode_start, element_mode_count, wires, elements, n_shape, g_q, base_b, ubar_b, r_q, y_b, u, q1, q2, force,
 ):  # fmt: skip
-    """The contact forces into the mode rows (r_q + sum_p F_p g_q), the boundary DOFs at the new
-    time, and the boundary rows of the next step's right-hand side before the modes' columns: what
-    a step does before its mode pass (:func:`_advance_catenary`, :func:`advance_modal_lockstep`)."""
-    alpha = coefficients[4]
+    """The modes, once: S_qq u_q = r_q + sum_p F_p g_q - S_qb u_b; then the new state and the next
+    step's right-hand side (it depends on the state only), in one pass over the modes."""
+    alpha, gamma = coefficients[4], coefficients[6]
     a2, a3, a4, a5, c1, c2 = coefficients[3], coefficients[8], coefficients[9], coefficients[10], coefficients[11], coefficients[12]
     n_b = ubar_b.shape[0]
     for p in range(force.shape[0]):
@@ -412,32 +391,10 @@ def _advance_boundary(
             for j in range(element_mode_count[w, e]):
                 r_q[start + j] += force[p] * g_q[p, j]
     newmark_advance(u, q1, q2, ubar_b, c1, c2, a2, a3, a4, a5, 0, n_b)
-    _boundary_rows(q1, q2, alpha, boundary_mass_band, boundary_damping_band, y_b, base_b)
-
-
-@njit(cache=True)
-def _advance_catenary(
-    coefficients, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass,
-    element_mode_start, element_mode_count, wires, elements, n_shape, g_q, base_b, ubar_b, r_q, y_b, u, q1, q2, force,
-):  # fmt: skip
-    """The modes, once: S_qq u_q = r_q + sum_p F_p g_q - S_qb u_b; then the new state and the next
-    step's right-hand side (it depends on the state only), in one pass over the modes."""
-    _advance_boundary(
-        coefficients, boundary_mass_band, boundary_damping_band, element_mode_start, element_mode_count, wires, elements, n_shape, g_q,
-        base_b, ubar_b, r_q, y_b, u, q1, q2, force,
+    _modes_pass(
+        True, u, q1, q2, alpha, gamma, c1, c2, a2, a3, a4, a5, boundary_mass_band, boundary_damping_band, mode_damping, mode_inverse_d,
+        segment_start, segment_dof, mode_mass, y_b, base_b, r_q,
     )  # fmt: skip
-    alpha, gamma = coefficients[4], coefficients[6]
-    a2, a3, a4, a5, c1, c2 = coefficients[3], coefficients[8], coefficients[9], coefficients[10], coefficients[11], coefficients[12]
-    _modes_loop(
-        True, u, q1, q2, alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, y_b,
-        base_b, r_q,
-    )  # fmt: skip
-
-
-@njit(cache=True, forceinline=True)
-def _solve_step(context):
-    """The reduced model's first part of a step (:func:`.common.solve_step`)."""
-    return solve_step(_begin_step, _update_columns, _contact_responses, _add_contact_responses, context)
 
 
 @njit(cache=True)
@@ -460,116 +417,7 @@ def advance_modal(n_steps, actuator_force_n, state, params, work, out, diagnosti
     force on the boundary DOFs (see :func:`_arrays` for the rest). ``columns`` (n_p, 4, n_b) cache Sigma^-1 at the boundary DOFs of each
     pantograph's segment, ``column_key`` (n_p,) that segment.
     """
-    return advance_steps(_arrays, _solve_step, _advance_catenary, n_steps, actuator_force_n, state, params, work, out, diagnostics)
-
-
-@njit(cache=True)
-def _lane_context(actuator_force_n, state, params, work, out, diagnostics, mode_rows):
-    """A copy's step context (:func:`.common.step_context`), its mode rows in its block's lane."""
-    return step_context(_arrays, actuator_force_n, state, params, work, out, diagnostics, mode_rows)
-
-
-@njit(cache=True, forceinline=True)
-def _move_modes(state, work, modes, lane, into_block):
-    """A copy's mode states (u, q1, q2 from the boundary DOFs on) and mode rows (``work`` row 3)
-    into lane ``lane`` of its block's ``modes`` (4, n_q, LANES), or back from it."""
-    u, q1, q2, rows = state[0], state[1], state[2], work[0][3]
-    n_q = modes.shape[1]
-    n_b = u.shape[0] - n_q
-    for j in range(n_q):
-        if into_block:
-            modes[0, j, lane], modes[1, j, lane], modes[2, j, lane], modes[3, j, lane] = u[n_b + j], q1[n_b + j], q2[n_b + j], rows[j]
-        else:
-            u[n_b + j], q1[n_b + j], q2[n_b + j], rows[j] = modes[0, j, lane], modes[1, j, lane], modes[2, j, lane], modes[3, j, lane]
-
-
-@njit(cache=True, forceinline=True)
-def _lane_boundary(advance_arrays, boundary, lane):
-    """A copy's step before the mode pass (:func:`_advance_boundary`), and its boundary values into
-    lane ``lane`` of its block's ``boundary`` (3, n_b, LANES) = (u_b, y_b, base_b)."""
-    (
-        coefficients, mass_band, damping_band, _, _, _, _, _, element_mode_start, element_mode_count, wires, elements, n_shape, g_q,
-        base_b, ubar_b, r_q, y_b, u, q1, q2, force,
-    ) = advance_arrays  # fmt: skip
-    _advance_boundary(
-        coefficients, mass_band, damping_band, element_mode_start, element_mode_count, wires, elements, n_shape, g_q, base_b, ubar_b,
-        r_q, y_b, u, q1, q2, force,
+    return advance_steps(
+        _arrays, _begin_step, _update_columns, _contact_responses, _add_contact_responses, _advance_catenary,
+        n_steps, actuator_force_n, state, params, work, out, diagnostics,
     )  # fmt: skip
-    for i in range(base_b.shape[0]):
-        boundary[0, i, lane] = u[i]
-        boundary[1, i, lane] = y_b[i]
-        boundary[2, i, lane] = base_b[i]
-
-
-@njit(cache=True, forceinline=True)
-def _lane_begin(lane_arrays, lane, state, work, modes, boundary, status):
-    """Lane ``lane``'s step up to the block's mode pass, if the copy still runs (``status``); a copy
-    that fails here takes its mode state back from the block."""
-    if status[lane] != STATUS_OK:
-        return
-    context, advance_arrays = lane_arrays
-    status[lane] = _solve_step(context)
-    if status[lane] == STATUS_OK:
-        _lane_boundary(advance_arrays, boundary, lane)
-    else:
-        _move_modes(state, work, modes, lane, False)
-
-
-@njit(cache=True, forceinline=True)
-def _lane_end(lane_arrays, lane, state, work, modes, boundary, status):
-    """Lane ``lane``'s step after the block's mode pass: its boundary right-hand side from the block,
-    then :func:`.common.finish_step`."""
-    if status[lane] != STATUS_OK:
-        return
-    context, advance_arrays = lane_arrays
-    base_b = advance_arrays[14]
-    for i in range(base_b.shape[0]):
-        base_b[i] = boundary[2, i, lane]
-    status[lane] = finish_step(context)
-    if status[lane] != STATUS_OK:
-        _move_modes(state, work, modes, lane, False)
-
-
-@njit(cache=True)
-def advance_modal_lockstep(n_steps, actuator_force_n, states, params, works, outs, diagnostics, modes, boundary, status):
-    """:func:`advance_modal` for ``intrinsics.LANES`` copies of one model in lockstep, their mode
-    passes as one (:func:`modes_pass_lockstep`): every argument but the last three is a tuple of
-    the copies' arguments to advance_modal. The copies must share the mode pass's arrays
-    (``params[c][-1][2:7]``) and coefficients (dt, Rayleigh alpha, Newmark's gamma), which are read
-    from copy 0's. ``modes`` (4, n_q, LANES) and ``boundary`` (3, n_b, LANES) are the block's
-    scratch: the copies' mode states and rows lie there during the call, each copy in its lane
-    (moved in at the start, back at the end). ``status`` (LANES,): STATUS_OK on entry; each copy's
-    STATUS_* on return. A copy that fails stops there with its state as advance_modal leaves it, and
-    the others go on.
-
-    Per step, each copy runs its step up to the mode pass alone (:func:`.common.solve_step`,
-    :func:`_lane_boundary`), the block's pass runs on the four, and each copy finishes its step
-    (:func:`.common.finish_step`): every copy's arithmetic is advance_modal's, so its results are
-    the same to the bit (tests/test_lockstep.py)."""
-    for lane in range(LANES):
-        _move_modes(states[lane], works[lane], modes, lane, True)
-    # per copy, its arrays picked once for the call (borrowed: no counting per step, see common.step_context)
-    lanes = (
-        _lane_context(actuator_force_n[0], states[0], params[0], works[0], outs[0], diagnostics[0], modes[3, :, 0]),
-        _lane_context(actuator_force_n[1], states[1], params[1], works[1], outs[1], diagnostics[1], modes[3, :, 1]),
-        _lane_context(actuator_force_n[2], states[2], params[2], works[2], outs[2], diagnostics[2], modes[3, :, 2]),
-        _lane_context(actuator_force_n[3], states[3], params[3], works[3], outs[3], diagnostics[3], modes[3, :, 3]),
-    )
-    _, _, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass = params[0][7][:7]
-    coefficients = lanes[0][0][5]
-    alpha, gamma = coefficients[4], coefficients[6]
-    a2, a3, a4, a5, c1, c2 = coefficients[3], coefficients[8], coefficients[9], coefficients[10], coefficients[11], coefficients[12]
-    # each lane by its own call: indexed at run time, the tuple of lanes would be copied whole at
-    # every step (about 12 kB of array descriptors a lane)
-    for _ in range(n_steps):
-        for lane in range(LANES):
-            _lane_begin(lanes[lane], lane, states[lane], works[lane], modes, boundary, status)
-        modes_pass_lockstep(
-            alpha, gamma, c1, c2, a2, a3, a4, a5, mode_damping, mode_inverse_d, segment_start, segment_dof, mode_mass, boundary[0],
-            boundary[1], boundary[2], modes[0], modes[1], modes[2], modes[3],
-        )  # fmt: skip
-        for lane in range(LANES):
-            _lane_end(lanes[lane], lane, states[lane], works[lane], modes, boundary, status)
-    for lane in range(LANES):
-        if status[lane] == STATUS_OK:
-            _move_modes(states[lane], works[lane], modes, lane, False)
