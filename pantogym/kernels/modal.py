@@ -138,8 +138,9 @@ def modes_pass_lockstep(
     q2_q, r_q,
 ):  # fmt: skip
     """The advancing mode pass of :func:`_modes_pass` for N copies of one model in lockstep, the
-    copy axis innermost (issue 16's batch kernel, its dominant phase; not wired into the
-    environments yet), four copies at a time in one vector register each (``intrinsics.Lanes``).
+    copy axis innermost (issue 16's batch kernel, its dominant phase; the environments do not use
+    it, as docs/performance.md tells), four copies at a time in one vector register each
+    (``intrinsics.Lanes``).
 
     Per copy c (column c of every array; N a multiple of ``intrinsics.LANES``, pad with copies of
     a live column): the boundary DOFs at the new time ``u_b`` (n_b, N), y_b = q1_b + alpha q2_b
