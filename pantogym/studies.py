@@ -441,12 +441,12 @@ def bench_lockstep(
 
 def _pass_bounds(passes: int, repeats: int, model: tuple, lock_modes: tuple) -> tuple[dict, dict]:
     """Per copy and pass (us, min/median/max over ``repeats`` runs after a warm-up): the lockstep
-    pass's memory traffic alone on its own arrays, and its lane operations alone."""
+    pass's memory traffic alone on its own arrays ``lock_modes`` (overwritten: the caller is done
+    with them), and its lane operations alone."""
     import numpy as np
 
     _, _, mode_damping, mode_inverse_d, _, _, mode_mass = model
     n_blocks, n_q, _ = lock_modes[0].shape
-    starts = [a.copy() for a in lock_modes]
     memory, arithmetic = [], []
     for _ in range(repeats + 1):
         t = time.perf_counter()
@@ -455,8 +455,6 @@ def _pass_bounds(passes: int, repeats: int, model: tuple, lock_modes: tuple) -> 
         t = time.perf_counter()
         _arithmetic_alone(passes * n_blocks * n_q, np.zeros((25, LANES)))
         arithmetic.append((time.perf_counter() - t) / (passes * n_blocks * LANES) * 1e6)
-    for a, a_start in zip(lock_modes, starts):
-        a[...] = a_start
     return _min_median_max(memory[1:]), _min_median_max(arithmetic[1:])
 
 
