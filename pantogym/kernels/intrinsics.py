@@ -4,7 +4,8 @@ The arithmetic functions (:func:`fma`, :func:`mul`, :func:`add`, :func:`sub`, :f
 float64 scalars or :data:`Lanes`, four float64 values that numba holds as one LLVM vector
 (``<4 x double>``: one AVX2 register); a scalar beside lanes is broadcast to every lane. Each lane
 is rounded as the scalar operation rounds it, so one source written with these functions computes
-the same bits scalar or four lanes wide (``kernels.modal``: one copy, or four copies in lockstep).
+the same bits scalar or four lanes wide (``kernels.modal``: one mode, four modes of one copy side by
+side, or four copies in lockstep).
 Why not leave it to LLVM: numba runs LLVM's loop vectoriser, which needs run-time alias checks
 between arrays numba cannot declare disjoint, and leaves LLVM's SLP vectoriser off
 (``NUMBA_SLP_VECTORIZE``), so four copies written out side by side stay scalar. Why a vector type
@@ -12,9 +13,12 @@ of its own rather than a tuple of four floats: a tuple that crosses a loop's bac
 sum) is split into four scalars there, and rebuilt into a vector at every use: 30 shuffle
 instructions a mode in the lockstep pass's loop, none with this type (docs/performance.md).
 
-:func:`splat` makes lanes of one scalar; :func:`load_lanes` and :func:`store_lanes` move
-``a[row, column:column + 4]`` of a C-contiguous float64 matrix (the copy axis last) to and from
-lanes, unchecked: the caller keeps ``column + 4 <= a.shape[1]``.
+:func:`splat` makes lanes of one scalar and :func:`pack` of four; :func:`load_lanes` and
+:func:`store_lanes` move ``a[row, column:column + 4]`` of a C-contiguous float64 matrix (the copy
+axis last) to and from lanes, :func:`load_run` and :func:`store_run` ``a[index:index + 4]`` of a
+C-contiguous float64 vector, unchecked: the caller keeps the four entries inside the array.
+:func:`lane` reads one lane, :func:`spread` broadcasts one lane to all four, and :func:`transpose`
+turns four lanes (rows) into their four columns, in registers.
 """
 
 from __future__ import annotations
@@ -167,3 +171,110 @@ def store_lanes(typingctx, array, row, column, values):
         return context.get_dummy_value()
 
     return types.none(array, row, column, values), codegen
+
+
+def _is_lane_vector(array, index) -> bool:
+    return (
+        isinstance(array, types.Array) and array.ndim == 1 and array.dtype == types.float64 and array.layout == "C"
+        and isinstance(index, types.Integer)
+    )  # fmt: skip
+
+
+def _run_pointer(context, builder, array_type, array, index):
+    vector = context.make_array(array_type)(context, builder, array)
+    pointer = cgutils.get_item_pointer(context, builder, array_type, vector, [index])
+    return builder.bitcast(pointer, _VECTOR.as_pointer())
+
+
+@intrinsic
+def load_run(typingctx, array, index):
+    """``array[index:index + 4]`` of a C-contiguous float64 vector as lanes (one vector load; no
+    bounds check)."""
+    if not _is_lane_vector(array, index):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.load(_run_pointer(context, builder, sig.args[0], *args), align=8)
+
+    return Lanes(array, index), codegen
+
+
+@intrinsic
+def store_run(typingctx, array, index, values):
+    """``array[index:index + 4] = values`` (one vector store; no bounds check)."""
+    if not (_is_lane_vector(array, index) and values == Lanes):
+        return None
+
+    def codegen(context, builder, sig, args):
+        builder.store(args[2], _run_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
+        return context.get_dummy_value()
+
+    return types.none(array, index, values), codegen
+
+
+def _lane_literal(k) -> bool:
+    return isinstance(k, types.IntegerLiteral) and 0 <= k.literal_value < LANES
+
+
+@intrinsic
+def lane(typingctx, values, k):
+    """Lane ``k`` (a literal 0-3) of ``values``, a float64."""
+    if not (values == Lanes and _lane_literal(k)):
+        return None
+    index = k.literal_value
+
+    def codegen(context, builder, sig, args):
+        return builder.extract_element(args[0], ir.Constant(_I32, index))
+
+    return types.float64(values, k), codegen
+
+
+@intrinsic
+def spread(typingctx, values, k):
+    """Lanes holding lane ``k`` (a literal 0-3) of ``values`` in every lane."""
+    if not (values == Lanes and _lane_literal(k)):
+        return None
+    index = k.literal_value
+
+    def codegen(context, builder, sig, args):
+        return builder.shuffle_vector(args[0], args[0], ir.Constant(ir.VectorType(_I32, LANES), [index] * LANES))
+
+    return Lanes(values, k), codegen
+
+
+@intrinsic
+def pack(typingctx, a, b, c, d):
+    """Lanes (a, b, c, d) of four float64."""
+    if not all(x == types.float64 for x in (a, b, c, d)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        vector = ir.Constant(_VECTOR, ir.Undefined)
+        for k, value in enumerate(args):
+            vector = builder.insert_element(vector, value, ir.Constant(_I32, k))
+        return vector
+
+    return Lanes(a, b, c, d), codegen
+
+
+@intrinsic
+def transpose(typingctx, a, b, c, d):
+    """The 4 x 4 transpose of the rows a, b, c, d: four lanes, the k-th holding lane k of each row
+    (eight shuffles, no memory)."""
+    if not all(x == Lanes for x in (a, b, c, d)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        def shuffle(x, y, mask):
+            return builder.shuffle_vector(x, y, ir.Constant(ir.VectorType(_I32, LANES), mask))
+
+        a, b, c, d = args
+        ab_even, ab_odd = shuffle(a, b, [0, 4, 2, 6]), shuffle(a, b, [1, 5, 3, 7])
+        cd_even, cd_odd = shuffle(c, d, [0, 4, 2, 6]), shuffle(c, d, [1, 5, 3, 7])
+        columns = (
+            shuffle(ab_even, cd_even, [0, 1, 4, 5]), shuffle(ab_odd, cd_odd, [0, 1, 4, 5]),
+            shuffle(ab_even, cd_even, [2, 3, 6, 7]), shuffle(ab_odd, cd_odd, [2, 3, 6, 7]),
+        )  # fmt: skip
+        return context.make_tuple(builder, sig.return_type, columns)
+
+    return types.UniTuple(Lanes, LANES)(a, b, c, d), codegen

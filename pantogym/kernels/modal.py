@@ -26,7 +26,7 @@ from numba import njit
 
 from .banded import band_ldl_solve_many, band_symmetric_matvec2
 from .common import advance_steps, newmark_advance
-from .intrinsics import LANES, add, fma, load_lanes, mul, neg, splat, store_lanes, sub
+from .intrinsics import LANES, add, fma, lane, load_lanes, load_run, mul, neg, pack, splat, spread, store_lanes, store_run, sub, transpose
 
 
 # The arithmetic of one mode, shared by the one-copy and the lockstep pass so that both round alike:
@@ -57,6 +57,24 @@ def _mode_rows(q1_j, q2_j, coupled_y, damping, alpha, gamma, inverse_d):
     return s, fma(neg(mul(gamma, s)), inverse_d, fma(alpha, q2_j, q1_j))
 
 
+@njit(cache=True, forceinline=True)
+def _mode(advance, four, m0, m1, m2, m3, boundary_u, boundary_y, r_j, q1_j, q2_j, inverse_d, damping, coefficients, plain):
+    """Mode j's step in :func:`_modes_pass`, on scalars (one mode) or lanes (four modes side by side):
+    if ``advance``, its solve and new (q1, q2) (:func:`_mode_advance`), then its row of the next
+    right-hand side and its column weight (:func:`_mode_rows`). Returns (x, q1, q2, s, w); x is
+    ``r_j`` unless ``advance``. ``boundary_u``, ``boundary_y``: the segment's four boundary values
+    of u and y (slots 2, 3 unused on a string's segment); ``coefficients`` = (alpha, gamma, c1, c2,
+    a2, a3, a4, a5)."""
+    alpha, gamma, c1, c2, a2, a3, a4, a5 = coefficients
+    x = r_j
+    if advance:
+        coupled_u = _mode_coupling(four, m0, m1, m2, m3, *boundary_u)
+        x, q1_j, q2_j = _mode_advance(r_j, coupled_u, q1_j, q2_j, gamma, inverse_d, c1, c2, a2, a3, a4, a5, plain)
+    coupled_y = _mode_coupling(four, m0, m1, m2, m3, *boundary_y)
+    s, w = _mode_rows(q1_j, q2_j, coupled_y, damping, alpha, gamma, inverse_d)
+    return x, q1_j, q2_j, s, w
+
+
 # forceinline: inlined into _advance_catenary, which then calls nothing (see the docstring of .common)
 @njit(cache=True, forceinline=True)
 def _modes_pass(
@@ -64,8 +82,8 @@ def _modes_pass(
     segment_dof,
     mode_mass, y_b, base_b, r_q,
 ):  # fmt: skip
-    """One pass over the modes, segment by segment (inner loops stream; boundary values stay in
-    registers).
+    """One pass over the modes, segment by segment, four modes at a time in lanes (boundary values
+    and column sums stay in registers).
 
     If ``advance``: first solve each mode's row, d_j u_j = r_q_j - gamma m_j^T u_b (the boundary
     DOFs already at the new time), and move its state on (as common.newmark_advance). Then, for
@@ -73,6 +91,15 @@ def _modes_pass(
     from the boundary rows: r_q (mode rows) and base_b = r_b - gamma M_bq D^-1 r_q. Mode j's row is
     q1_j + (alpha + beta lambda_j) q2_j + m_j^T (q1_b + alpha q2_b); its column adds
     m_j (q1_j + alpha q2_j) to the boundary rows.
+
+    A segment's modes are independent of one another but for the column sums, so four of them
+    share one set of lane operations (:func:`_mode`, the arithmetic of one mode), the leftover
+    modes of a segment (its count modulo four) go one by one through the same function, and the
+    column sums take the modes in their order, one multiply-add each, as one mode after another
+    would: the results are the same to the bit, in 1.7-1.9 times less time (docs/performance.md).
+    The sums of a segment's four boundary slots are one vector, a slot a lane, so a mode's four
+    multiply-adds are one (its coupling masses, a column of ``mode_mass``, come from transposing
+    four modes' rows in registers).
 
     The fused multiply-adds (here and in the boundary matvec) are written out with
     :func:`.intrinsics.fma`. Left to LLVM's contraction, which products it fuses depends on the
@@ -82,54 +109,66 @@ def _modes_pass(
     """
     n_b = base_b.shape[0]
     plain = a3 == 1.0 and a4 == 1.0 and a5 == 0.0
+    coefficients = (alpha, gamma, c1, c2, a2, a3, a4, a5)
     band_symmetric_matvec2(mass_band, q1[:n_b], damping_band, q2[:n_b], base_b, True)
     for i in range(n_b):
         y_b[i] = fma(alpha, q2[i], q1[i])
+    # rows of the (4, n_q) coupling masses; a string's rows 2, 3 are zeros (catenary.modal.segment_layout)
+    mass0, mass1, mass2, mass3 = mode_mass[0], mode_mass[1], mode_mass[2], mode_mass[3]
     # Unsigned indices: numba wraps a negative signed index around, a test and an add per access
     # that LLVM keeps for indices read from arrays (the segment's DOFs and mode range); unsigned,
     # the inner loop is 40 instructions instead of 85, the same arithmetic. (uint64 with int64 is
     # float64 in numba, so every index here is uint64.)
-    n_b_u = np.uint64(n_b)
+    n_b_u, four_modes = np.uint64(n_b), np.uint64(LANES)
     for k in range(segment_dof.shape[0]):
         # a string's segment couples to two boundary DOFs, a beam's to four (slots 2, 3: rotations);
-        # the branch is the same for the whole inner loop, which LLVM compiles twice
+        # the branch is the same for the whole segment, whose loops LLVM compiles twice
         four = segment_dof[k, 2] >= 0
         d0, d1 = np.uint64(segment_dof[k, 0]), np.uint64(segment_dof[k, 1])
         d2 = d3 = d0
-        u0, u1, y0, y1 = u[d0], u[d1], y_b[d0], y_b[d1]
-        u2 = u3 = y2 = y3 = 0.0
         if four:
             d2, d3 = np.uint64(segment_dof[k, 2]), np.uint64(segment_dof[k, 3])
-            u2, u3, y2, y3 = u[d2], u[d3], y_b[d2], y_b[d3]
-        w0 = w1 = w2 = w3 = 0.0
-        for j in range(np.uint64(segment_start[k]), np.uint64(segment_start[k + 1])):
+            boundary_u, boundary_y = (u[d0], u[d1], u[d2], u[d3]), (y_b[d0], y_b[d1], y_b[d2], y_b[d3])
+        else:
+            boundary_u, boundary_y = (u[d0], u[d1], 0.0, 0.0), (y_b[d0], y_b[d1], 0.0, 0.0)
+        sums = splat(0.0)  # the column sums on the segment's boundary slots 0-3, a slot a lane
+        first, end = np.uint64(segment_start[k]), np.uint64(segment_start[k + 1])
+        whole_end = first + (end - first) // four_modes * four_modes
+        for j in range(first, whole_end, four_modes):  # modes j .. j + 3, a mode a lane
             i = n_b_u + j
-            m0, m1, m2, m3 = mode_mass[0, j], mode_mass[1, j], 0.0, 0.0
-            if four:
-                m2, m3 = mode_mass[2, j], mode_mass[3, j]
-            coupled_u = _mode_coupling(four, m0, m1, m2, m3, u0, u1, u2, u3)
-            coupled_y = _mode_coupling(four, m0, m1, m2, m3, y0, y1, y2, y3)
-            inverse_d = mode_inverse_d[j]
-            # locals, not re-reads: after a store the arrays may alias, which would serialise the loop
-            q1_j = q1[i]
-            q2_j = q2[i]
+            m0, m1, m2, m3 = load_run(mass0, j), load_run(mass1, j), load_run(mass2, j), load_run(mass3, j)
+            x, q1_j, q2_j, s, w = _mode(
+                advance, four, m0, m1, m2, m3, boundary_u, boundary_y, load_run(r_q, j), load_run(q1, i), load_run(q2, i),
+                load_run(mode_inverse_d, j), load_run(mode_damping, j), coefficients, plain,
+            )  # fmt: skip
             if advance:
-                x, q1_j, q2_j = _mode_advance(r_q[j], coupled_u, q1_j, q2_j, gamma, inverse_d, c1, c2, a2, a3, a4, a5, plain)
+                store_run(q1, i, q1_j)
+                store_run(q2, i, q2_j)
+                store_run(u, i, x)
+            store_run(r_q, j, s)
+            column0, column1, column2, column3 = transpose(m0, m1, m2, m3)  # mode j + t's four masses
+            sums = fma(column0, spread(w, 0), sums)
+            sums = fma(column1, spread(w, 1), sums)
+            sums = fma(column2, spread(w, 2), sums)
+            sums = fma(column3, spread(w, 3), sums)
+        for j in range(whole_end, end):  # the segment's last modes, one by one
+            i = n_b_u + j
+            m0, m1, m2, m3 = mass0[j], mass1[j], mass2[j], mass3[j]
+            x, q1_j, q2_j, s, w = _mode(
+                advance, four, m0, m1, m2, m3, boundary_u, boundary_y, r_q[j], q1[i], q2[i], mode_inverse_d[j], mode_damping[j],
+                coefficients, plain,
+            )  # fmt: skip
+            if advance:
                 q1[i] = q1_j
                 q2[i] = q2_j
                 u[i] = x
-            s, w = _mode_rows(q1_j, q2_j, coupled_y, mode_damping[j], alpha, gamma, inverse_d)
             r_q[j] = s
-            w0 = fma(m0, w, w0)
-            w1 = fma(m1, w, w1)
-            if four:
-                w2 = fma(m2, w, w2)
-                w3 = fma(m3, w, w3)
-        base_b[d0] += w0
-        base_b[d1] += w1
+            sums = fma(pack(m0, m1, m2, m3), w, sums)
+        base_b[d0] += lane(sums, 0)
+        base_b[d1] += lane(sums, 1)
         if four:
-            base_b[d2] += w2
-            base_b[d3] += w3
+            base_b[d2] += lane(sums, 2)
+            base_b[d3] += lane(sums, 3)
 
 
 @njit(cache=True)
