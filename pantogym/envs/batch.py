@@ -16,7 +16,8 @@ import scipy.signal
 
 from ..config import ActuatorConfig
 from ..kernels import control
-from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK, newmark_coefficients
+from ..kernels.common import STATUS_NOT_FINITE, STATUS_OK, STATUS_PAST_END, newmark_coefficients
+from ..kernels.control import termination_charge_per_step
 from ..metrics import MEASUREMENT_BAND_HZ, MIN_STATISTICS_SAMPLES, section_mask
 from ..simulator import SimulationError, Simulator
 
@@ -42,18 +43,6 @@ OBSERVATION_PER_PANTOGRAPH = (
 TRAIN_BUS_MEASURED = OBSERVATION_PER_PANTOGRAPH[: control.N_TRAIN_BUS_MEASURED]
 FAILURE_HEIGHT_M = 0.5  # [A] head this far from the wire's design height: off the wire, outside the model
 PREVIEW_ELASTICITY_STEP_M = 0.5  # grid of the preview's elasticity table [A: droppers lie >= 4 m apart]
-
-
-def termination_charge_per_step(step_reward: np.ndarray, loss_weight: float, effort_weight: float) -> np.ndarray:
-    """Reward charged for each control step of the pass a terminated episode no longer runs.
-
-    A head that left the wire would have run the rest of the pass without contact: every physics
-    step with the filtered force at 0 (force term -1) and the raw force at 0 (loss term
-    ``-loss_weight``), at full effort at worst (``-effort_weight``). The terminating step's own
-    reward is charged instead where it was worse (a head pushed far up presses the wire hard), so
-    that leaving the wire never pays more than staying on it to the end of the pass.
-    """
-    return np.minimum(step_reward, -(1.0 + loss_weight + effort_weight))
 
 
 def train_bus_ahead(controlled: np.ndarray, train_bus: bool) -> np.ndarray:
@@ -159,6 +148,8 @@ class ControlBatch:
         ints[control.P_FILTERED_REWARD] = int(filtered_reward)
         ints[control.P_STATE_BLOCK] = state_block
         ints[control.P_OWN_PANTOGRAPHS] = self.n_pantographs
+        ints[control.P_STEPS_TOTAL] = sim.n_steps_total
+        ints[control.P_CHARGE_TERMINATION] = int(charge_termination)
         self.preview_m = np.asarray(preview_m, dtype=float)
         self.train_bus_ahead = train_bus_ahead(self.controlled, train_bus)
         self.train_bus_preview_m = np.asarray(train_bus_preview_m if train_bus else (), dtype=float)
@@ -261,37 +252,25 @@ class ControlBatch:
     def step(self, actions: np.ndarray, noise_n: np.ndarray, *, threads: bool, active: np.ndarray | None = None) -> StepReport:
         """One control period for every copy (or those where ``active``): ``actions`` (n, n_c)
         clipped fractions of the force limit, ``noise_n`` (n, n_p). Rows of inactive copies are zeros."""
-        # Few numpy calls on these small arrays: each costs microseconds, as much as the Python
-        # around a single copy's physics can afford (docs/performance.md).
-        all_active = active is None
-        active = self._all_active if all_active else active
-        steps_left = np.fromiter([s.steps_left for s in self.simulators], np.int64, self.n_copies)
-        short = active & (steps_left < self.substeps)
-        if short.any():
-            raise SimulationError(f"copy {int(np.argmax(short))} reached the end of its pass; reset it before stepping")
-        obs = np.zeros((self.n_copies, self.observation_size), dtype=np.float32)
-        terms = np.zeros((self.n_copies, 4))
-        forces = np.zeros((self.n_copies, 2, self.simulators[0].n_simulated_pantographs))
-        self._status[:] = STATUS_OK
-        threads = threads and self.n_copies > 1  # one copy: no thread launch
-        control.control_step(threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, forces, self._status)
-        if self._status.any():  # STATUS_OK is 0
-            i = int(np.flatnonzero(self._status)[0])
-            what = "a non-finite state" if self._status[i] == STATUS_NOT_FINITE else "a system that is not positive definite"
+        # Few numpy calls on these small arrays (the kernel does the episode's bookkeeping): each
+        # costs microseconds, as much as the Python around a single copy's physics can afford
+        # (docs/performance.md).
+        active = self._all_active if active is None else active
+        n, n_all = self.n_copies, self.simulators[0].n_simulated_pantographs
+        obs = np.zeros((n, self.observation_size), dtype=np.float32)
+        terms, reward, flags, forces = np.zeros((n, 4)), np.zeros(n), np.zeros((n, 2), dtype=np.bool_), np.zeros((n, 2, n_all))
+        status = self._status
+        status.fill(STATUS_OK)
+        threads = threads and n > 1  # one copy: no thread launch
+        control.control_step(threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, reward, flags, forces, status)
+        if status.any():  # STATUS_OK is 0
+            i = int(status.nonzero()[0][0])
+            if status[i] == STATUS_PAST_END:  # nothing moved
+                raise SimulationError(f"copy {i} reached the end of its pass; reset it before stepping")
+            what = "a non-finite state" if status[i] == STATUS_NOT_FINITE else "a system that is not positive definite"
             raise SimulationError(f"copy {i}: the simulation reached {what} at t = {self.simulators[i].time_s:.4f} s")
-        terminated = active & (terms[:, 3] > 0.0)
-        steps_left -= self.substeps * active  # the kernel moved the active copies on
-        truncated = active & (steps_left < self.substeps) & ~terminated
-        step_reward = terms[:, 0] + terms[:, 1] + terms[:, 2]
-        terms[:, 3] = 0.0  # the kernel's failure flag becomes the termination term
-        if self.charge_termination and terminated.any():  # the control steps the pass still had, each at the charge
-            charge = termination_charge_per_step(step_reward, self.loss_weight, self.effort_weight) * (steps_left // self.substeps)
-            terms[terminated, 3] = charge[terminated]
-        reward = step_reward + terms[:, 3]
-        if not all_active:
-            reward = np.where(active, reward, 0.0)
         own = slice(self.n_pantographs)
-        return StepReport(obs, reward, terms, terminated, truncated, forces[:, 0, own], forces[:, 1, own])
+        return StepReport(obs, reward, terms, flags[:, 0], flags[:, 1], forces[:, 0, own], forces[:, 1, own])
 
     def env_state(self, i: int) -> tuple[np.ndarray, ...]:
         """Copy ``i``'s actuator, sensor, reward-filter and train-bus arrays (live; see pantogym.kernels.control)."""

@@ -151,7 +151,7 @@ class PantographEnv(gym.Env):
     Every reward is negative, so an episode cut short would pay less: the step that terminates an
     episode (see Episode End) is also charged for each control step the pass still had, at
     ``-(1 + loss_weight + effort_weight)`` (a step without contact, at full effort) or at that
-    step's own reward if it was worse (``pantogym.envs.batch.termination_charge_per_step``). A
+    step's own reward if it was worse (``pantogym.kernels.control.termination_charge_per_step``). A
     terminated episode therefore returns less than any episode on the same plant that stays on
     the wire to the end (``charge_termination=False`` turns the charge off, as in v0). Each term
     is in ``info`` every step (``reward_force``, ``reward_loss``, ``reward_effort``,

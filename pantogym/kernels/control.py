@@ -52,7 +52,9 @@ P_FRAME_MASS = 0  # index of the frame mass the observation reports
 P_FILTERED_REWARD = 1  # 1: the reward sees the 20 Hz low-passed force, 0: the raw force
 P_STATE_BLOCK = 2  # after the measured block: 0 nothing, 1 every pantograph mass, 2 those and the catenary's state
 P_OWN_PANTOGRAPHS = 3  # the own train's pantographs, the first of the simulated ones (a neighbouring train's follow)
-N_INT_PARAMS = 4
+P_STEPS_TOTAL = 4  # physics steps of the whole pass (the simulator's n_steps_total)
+P_CHARGE_TERMINATION = 5  # 1: a terminated episode is charged for the control steps its pass still had
+N_INT_PARAMS = 6
 # the simulator state's fixed slots (the same in both kernels' state tuple, see common.advance_steps)
 SIM_INT_STATE, SIM_Z, SIM_ZV, SIM_FORCE = 8, 9, 10, 12
 N_MEASURED = 9  # measured entries per controlled pantograph, before the preview
@@ -265,26 +267,75 @@ def _control_step_one(n_sub, action, noise_n, copy, obs, terms, forces_out):
     return status
 
 
+@njit(cache=True)
+def termination_charge_per_step(step_reward: float, loss_weight: float, effort_weight: float) -> float:
+    """Reward charged for each control step of the pass a terminated episode no longer runs.
+
+    A head that left the wire would have run the rest of the pass without contact: every physics
+    step with the filtered force at 0 (force term -1) and the raw force at 0 (loss term
+    ``-loss_weight``), at full effort at worst (``-effort_weight``). The terminating step's own
+    reward is charged instead where it was worse (a head pushed far up presses the wire hard), so
+    that leaving the wire never pays more than staying on it to the end of the pass.
+    """
+    return min(step_reward, -(1.0 + loss_weight + effort_weight))
+
+
+@njit(cache=True)
+def _episode_step(n_sub, steps_left, terms, flags, floats, ints):
+    """After a copy's control period: returns its reward, and says whether its episode ended (``flags`` =
+    (terminated: a head left the wire, truncated: the pass has no whole control period left));
+    ``terms[3]``, the kernel's failure flag, becomes the termination term. ``steps_left``: the
+    pass's physics steps after the period."""
+    terminated = terms[3] > 0.0
+    step_reward = terms[0] + terms[1] + terms[2]
+    terms[3] = 0.0
+    if terminated and ints[P_CHARGE_TERMINATION] == 1:  # the control steps the pass still had, each at the charge
+        charge = termination_charge_per_step(step_reward, floats[P_LOSS_WEIGHT], floats[P_EFFORT_WEIGHT])
+        terms[3] = charge * (steps_left // n_sub)
+    flags[0] = terminated
+    flags[1] = steps_left < n_sub and not terminated
+    return step_reward + terms[3]
+
+
+@njit(cache=True)
+def _steps_left(copy):
+    """Physics steps copy ``copy`` has left in its pass."""
+    return copy[6][2][P_STEPS_TOTAL] - copy[1][SIM_INT_STATE][0]
+
+
 @njit(cache=True, parallel=True)
-def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, forces_out, status):
+def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, reward, flags, forces_out, status):
     """Advance every copy where ``active`` (n,) is true by one control period of ``n_sub`` physics steps.
 
     ``actions`` (n, n_c): clipped commands as fractions of the force limit; ``noise_n`` (n, n_p):
     sensor noise for the new observations; out: ``obs`` (n, n_obs) float32, ``terms`` (n, 4) =
-    (force term, loss term, effort term, 1 if a head left the wire), ``forces_out`` (n, 2, n_p) =
-    (raw contact force at the last physics step, actuator force) in N, ``status`` (n,) STATUS_*.
-    ``threads``: spread the copies over numba's threads (else one after the other, same results).
+    (force term, loss term, effort term, termination term), ``reward`` (n,) their sum, ``flags``
+    (n, 2) bool = (terminated, truncated), ``forces_out`` (n, 2, n_p) = (raw contact force at the
+    last physics step, actuator force) in N, ``status`` (n,) STATUS_*; an inactive copy's rows
+    are left as they are. If an active copy has less than a control period left in its pass,
+    nothing moves and those copies' status is STATUS_PAST_END. ``threads``: spread the copies over
+    numba's threads (else one after the other, same results).
     """
     n = len(copies)
+    short = False
+    for i in range(n):
+        if active[i] and _steps_left(copies[i]) < n_sub:
+            status[i] = STATUS_PAST_END
+            short = True
+    if short:
+        return
     if threads:
         for i in prange(n):
             if active[i]:
                 copy = copies[np.int64(i)]  # prange counts in uint64; the typed list wants a signed index
                 status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copy, obs[i], terms[i], forces_out[i])
+                reward[i] = _episode_step(n_sub, _steps_left(copy), terms[i], flags[i], copy[6][1], copy[6][2])
     else:
         for i in range(n):
             if active[i]:
-                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copies[i], obs[i], terms[i], forces_out[i])
+                copy = copies[i]
+                status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copy, obs[i], terms[i], forces_out[i])
+                reward[i] = _episode_step(n_sub, _steps_left(copy), terms[i], flags[i], copy[6][1], copy[6][2])
 
 
 @njit(cache=True)
