@@ -88,6 +88,18 @@ def test_bad_actions_are_refused_or_clipped():
     assert obs_one[5] > 0.5  # the actuator force rose towards its limit
 
 
+def test_check_actions_clips_a_copy_of_any_layout_and_names_a_bad_value():
+    from pantogym.envs.pantograph_env import check_actions
+
+    given = np.array([[3.0, 0.2], [-0.5, -7.0]]).T  # a Fortran-ordered view
+    clipped = check_actions(given, (2, 2))
+    np.testing.assert_array_equal(clipped, [[1.0, -0.5], [0.2, -1.0]])
+    np.testing.assert_array_equal(given, [[3.0, -0.5], [0.2, -7.0]])  # the caller's array as given
+    np.testing.assert_array_equal(check_actions([[2]], (1,)), [1.0])  # a nested single action, as an int
+    with pytest.raises(ValueError, match=r"finite, got \[\[3.0, inf\]\]"):  # the values as given, none clipped
+        check_actions([[3.0, np.inf]], (1, 2))
+
+
 @pytest.mark.parametrize(
     ("kwargs", "error", "match"),
     [

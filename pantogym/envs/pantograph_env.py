@@ -13,6 +13,7 @@ from gymnasium import spaces
 from ..arguments import non_negative_number, positive_number
 from ..config import ActuatorConfig, CatenaryConfig, ConfigError, DisturbanceConfig, NeighbourConfig, PantographConfig, load_actuator
 from ..disturbances import NOMINAL, disturbance_config
+from ..kernels.control import clip_finite_actions
 from ..simulator import DEFAULT_DT_S, MODELS, Simulator
 from .batch import FAILURE_HEIGHT_M, OBSERVATION_PER_PANTOGRAPH, ControlBatch, draw_sensor_noise, train_bus_ahead
 
@@ -37,14 +38,14 @@ def check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
     # Only numbers: a cast to float would parse strings, turn bools into 1.0 and drop imaginary parts.
     if array.dtype.kind not in "fiu":
         raise ValueError(f"action must hold real numbers (as the float32 action space), got {type(actions).__name__} of {array.dtype}")
-    actions = array.astype(float)
+    actions = array.astype(np.float64, order="C")  # a copy: the caller's array stays as given
     if actions.shape != shape:
         actions = actions.reshape(-1) if actions.size == int(np.prod(shape)) and len(shape) == 1 else actions
         if actions.shape != shape:
             raise ValueError(f"action must have shape {shape}, got {actions.shape}")
-    if not np.isfinite(actions).all():
+    if not clip_finite_actions(actions.reshape(-1)):  # C-contiguous: the flat view clips ``actions`` in place
         raise ValueError(f"action must be finite, got {actions.tolist()}")
-    return actions.clip(-1.0, 1.0, out=actions)  # astype made the copy
+    return actions
 
 
 class PantographEnv(gym.Env):

@@ -268,6 +268,19 @@ def _control_step_one(n_sub, action, noise_n, copy, obs, terms, forces_out):
 
 
 @njit(cache=True)
+def clip_finite_actions(actions):
+    """Clip ``actions`` (a flat float64 array) to [-1, 1] in place and return True, or return False,
+    the array untouched, if a value is not finite. (numpy's isfinite, all and clip on one action
+    take about 3 us; this call about 0.2.)"""
+    for i in range(actions.shape[0]):
+        if not np.isfinite(actions[i]):
+            return False
+    for i in range(actions.shape[0]):
+        actions[i] = min(max(actions[i], -1.0), 1.0)
+    return True
+
+
+@njit(cache=True)
 def termination_charge_per_step(step_reward: float, loss_weight: float, effort_weight: float) -> float:
     """Reward charged for each control step of the pass a terminated episode no longer runs.
 
