@@ -532,6 +532,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return _bench_ppo(args)
     if args.lockstep:
         return _bench_lockstep(args)
+    if args.phases:
+        return _bench_phases(args)
     if args.env:
         return _bench_envs(args)
     from .simulator import DEFAULT_DT_S
@@ -627,6 +629,33 @@ def _bench_lockstep(args: argparse.Namespace) -> int:
     ]
     print("the advancing mode pass of the default case per copy, one core (boundary matvecs and the lockstep's gathers included)")
     print(_table(headers, table))
+    return 0
+
+
+def _bench_phases(args: argparse.Namespace) -> int:
+    from .studies import bench_phases
+
+    results = [bench_phases(disturbances=world, repeats=args.repeats) for world in ("nominal", None)]
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return 0
+    for r in results:
+        step = r["step_us"]
+        print(
+            f"one modal physics step of {r['case']} ({r['boundary_dofs']} boundary DOFs, {r['modes']} modes): "
+            f"{step['min']:.2f} / {step['median']:.2f} / {step['max']:.2f} us (min/median/max), "
+            f"{r['slack_rounds_per_step']:.2f} slack rounds and {r['refactorisations_per_step']:.3f} refactorisations a step"
+        )
+        table = [
+            [
+                p["phase"],
+                "" if p["us_per_call"] is None else "{min:.2f} / {median:.2f} / {max:.2f}".format(**p["us_per_call"]),
+                "" if p["calls_per_step"] is None else f"{p['calls_per_step']:.3f}",
+                "" if p["us_per_step"] is None else f"{p['us_per_step']:.2f}",
+            ]
+            for p in r["phases"]
+        ]
+        print(_table(["phase", "us per call min/med/max", "calls per step", "us per step"], table) + "\n")
     return 0
 
 
@@ -903,6 +932,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--calls", type=int, default=100_000, help="timed calls per path with --realtime (default 100 000)")
     p.add_argument(
         "--lockstep", action="store_true", help="the mode pass per copy instead: one copy after another against N in lockstep (--num-envs)"
+    )
+    p.add_argument(
+        "--phases", action="store_true", help="where a modal physics step of the default case goes instead: each phase alone, one core"
     )
     p.add_argument("--ppo", action="store_true", help="the share of PPO's training wall time spent in the env instead (rl extra)")
     p.add_argument("--ppo-steps", type=int, default=20_480, help="timed PPO steps with --ppo (default 20 480)")

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from numba import njit
 
 from .config import load_catenary, load_neighbour, load_pantograph
-from .kernels.banded import band_symmetric_matvec2
-from .kernels.common import newmark_coefficients
-from .kernels.intrinsics import LANES, add, fma, load_lanes, mul, splat, store_lanes
+from .kernels.banded import band_ldl_solve, band_symmetric_matvec2
+from .kernels.common import add_slack_forces, add_wire_loads, check_droppers, newmark_coefficients, refactor_for_slack
+from .kernels.intrinsics import LANES, add, fma, load_lanes, load_run, mul, splat, store_lanes, store_run
 from .kernels.modal import _modes_pass, modes_pass_lockstep
 from .metrics import STATISTIC_KEYS, lowpass, section_mask
 from .simulator import CONSTRAINT_NUMERICAL_DAMPING, DEFAULT_DT_S, Simulator, default_dt_s, simulate
@@ -456,6 +456,160 @@ def _pass_bounds(passes: int, repeats: int, model: tuple, lock_modes: tuple) -> 
         _arithmetic_alone(passes * n_blocks * n_q, np.zeros((25, LANES)))
         arithmetic.append((time.perf_counter() - t) / (passes * n_blocks * LANES) * 1e6)
     return _min_median_max(memory[1:]), _min_median_max(arithmetic[1:])
+
+
+@njit
+def _matvec_loop(calls, mass_band, damping_band, q1_b, q2_b, out):
+    for _ in range(calls):
+        band_symmetric_matvec2(mass_band, q1_b, damping_band, q2_b, out, True)
+
+
+@njit
+def _solve_loop(calls, factor, rhs, out):
+    for _ in range(calls):
+        band_ldl_solve(factor, rhs, out)
+
+
+@njit
+def _refactor_loop(calls, taut, factor, slack, dropper_c, dropper_m, dropper_k, stiffness_factor, pivots):
+    for _ in range(calls):
+        refactor_for_slack(taut, factor, slack, dropper_c, dropper_m, dropper_k, stiffness_factor, pivots)
+
+
+@njit
+def _droppers_loop(calls, rhs, solution, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack):
+    """One slack round's dropper work: the slack forces into the right-hand side, and the check."""
+    for _ in range(calls):
+        add_slack_forces(rhs, trial, dropper_c, dropper_m, dropper_k, dropper_t0, beta_r, q2)
+        check_droppers(solution, q2, dropper_c, dropper_m, dropper_k, dropper_t0, stiffness_factor, beta_r, trial, new_slack, 1)
+
+
+@njit
+def _wire_loads_loop(calls, rhs_b, rhs_q, n_b, dt, load_dt, series, rows, cols, values, zone_load):
+    """The wire loads of ``calls`` successive steps (their time moves on, wrapping within the series)."""
+    n_times = int((series.shape[0] - 2) * load_dt / dt)
+    for k in range(calls):
+        add_wire_loads(rhs_b, rhs_q, n_b, (k % n_times) * dt, load_dt, series, rows, cols, values, zone_load)
+
+
+@njit
+def _one_copy_memory_alone(passes, mode_damping, mode_inverse_d, mode_mass, n_b, u, q1, q2, r_q):
+    """The one-copy pass's memory traffic without its arithmetic: per four modes the same
+    coefficient runs (four coupling masses, 1/d, damping) and state loads (r_q, q1, q2) and stores
+    (q1, q2, u, r_q), one addition each. (The sums and a segment's leftover modes aside.)"""
+    n_q = mode_inverse_d.shape[0]
+    for _ in range(passes):
+        for j in range(0, n_q - LANES + 1, LANES):
+            masses = add(add(load_run(mode_mass[0], j), load_run(mode_mass[1], j)), load_run(mode_mass[2], j))
+            masses = add(masses, load_run(mode_mass[3], j))
+            c = add(masses, add(load_run(mode_inverse_d, j), load_run(mode_damping, j)))
+            i = n_b + j
+            r, q1_j, q2_j = load_run(r_q, j), load_run(q1, i), load_run(q2, i)
+            store_run(q1, i, add(q1_j, c))
+            store_run(q2, i, add(q2_j, c))
+            store_run(u, i, add(r, c))
+            store_run(r_q, j, add(r, c))
+
+
+def bench_phases(
+    catenary: str = "benchmark-2015",
+    pantograph: str = "benchmark-2015",
+    speed_kmh: float = 320.0,
+    *,
+    disturbances: str | None = "nominal",
+    repeats: int = 5,
+    calls: int = 2_000,
+) -> dict:
+    """Where one modal physics step's time goes, on one core: the whole step (``Simulator.step``
+    over 1 000 steps, from 200 steps in), and each phase alone in a compiled loop of ``calls``
+    calls on a copy of that simulator's own arrays, with the calls per step the simulator made
+    (its slack rounds and refactorisations over the timed steps). "The rest" is the step less the
+    phases: the pantographs' prediction and update, the contact points and their responses, the
+    cached columns, the contact solve and the records. Beside the mode pass, its two bounds (per
+    pass): its memory traffic alone and its lane operations alone (the counts of
+    :func:`_arithmetic_alone`, which hold for four modes of one copy as for one mode of four copies).
+
+    Returns the case, the steps' counters and, per phase, us per call (min/median/max over
+    ``repeats`` runs after a warm-up), calls per step and us per step (median times calls).
+    """
+    import numpy as np
+
+    sim = Simulator(catenary, pantograph, speed_kmh, disturbances=disturbances, rng=0, record=False)
+    if sim.modal is None:
+        raise ValueError("bench_phases: the phases are the modal model's")
+    n_steps, warm_up = 1_000, 200
+    step_times = []
+    for _ in range(repeats + 1):
+        sim.reset()
+        sim.step(0.0, warm_up)
+        before = sim.diagnostics
+        t = time.perf_counter()
+        sim.step(0.0, n_steps)
+        step_times.append((time.perf_counter() - t) / n_steps * 1e6)
+        after = sim.diagnostics
+    rounds = (after["slack_iterations"] - before["slack_iterations"]) / n_steps
+    refactorisations = (after["refactorisations"] - before["refactorisations"]) / n_steps
+
+    state, params, work, _, _ = sim.kernel_arrays()
+    taut, droppers, _, _, _, loads, scalars, model = params
+    mass_band, damping_band = model[:2]
+    n_b = taut.shape[1]
+    n_q = model[2].shape[0]
+    dt, alpha, beta_r, newmark_gamma = float(scalars[0]), float(scalars[1]), float(scalars[2]), float(scalars[5])
+    a0, a1, a2, a3, a4, a5, c1, c2 = newmark_coefficients(dt, newmark_gamma)
+    stiffness_factor = 1.0 + a1 * beta_r
+    u, q1, q2, slack, factor = (a.copy() for a in state[:5])
+    rows = work[0].copy()
+    series, load_rows, load_cols, load_values = loads[1:]
+    pivots = np.zeros(u.shape[0])
+    trial, new_slack = slack.copy(), np.zeros_like(slack)
+
+    def timed(run) -> dict:
+        times = []
+        for _ in range(repeats + 1):
+            t = time.perf_counter()
+            run()
+            times.append((time.perf_counter() - t) / calls * 1e6)
+        return _min_median_max(times[1:])
+
+    pass_arrays = (u[None], q1[None], q2[None], np.zeros((1, n_b)), np.zeros((1, n_b)), rows[3:4, :n_q].copy())
+    pass_coefficients = (alpha, a0 + a1 * alpha, c1, c2, a2, a3, a4, a5)
+    phases = [
+        ("mode pass (with the boundary matvec)", 1.0, lambda: _passes_one_by_one(calls, *pass_coefficients, *model[:7], *pass_arrays)),
+        ("  of it: the boundary matvec", None, lambda: _matvec_loop(calls, mass_band, damping_band, q1[:n_b], q2[:n_b], rows[4, :n_b])),
+        ("banded solve with the factor", rounds, lambda: _solve_loop(calls, factor, rows[1, :n_b].copy(), rows[2, :n_b])),
+        (
+            "dropper forces and check",
+            rounds,
+            lambda: _droppers_loop(calls, rows[1, :n_b], rows[2, :n_b], q2, *droppers, stiffness_factor, beta_r, trial, new_slack),
+        ),
+        ("refactorisation", refactorisations, lambda: _refactor_loop(calls, taut, factor, slack, *droppers[:3], stiffness_factor, pivots)),
+    ]
+    if load_rows.shape[0]:
+        zone_load = np.zeros(series.shape[1])
+        phases.append(("wire loads", 1.0, lambda: _wire_loads_loop(calls, rows[0, :n_b], rows[3, :n_q], n_b, dt, float(scalars[4]), series,
+                                                                    load_rows, load_cols, load_values, zone_load)))  # fmt: skip
+    bounds = [
+        (
+            "  its memory traffic alone",
+            None,
+            lambda: _one_copy_memory_alone(calls, model[2], model[3], model[6], n_b, u.copy(), q1.copy(), q2.copy(), rows[3, :n_q].copy()),
+        ),
+        ("  its lane operations alone", None, lambda: _arithmetic_alone(calls * n_q // LANES, np.zeros((25, LANES)))),
+    ]
+    out_rows = []
+    for name, per_step, run in phases[:1] + bounds + phases[1:]:
+        row = {"phase": name, "us_per_call": timed(run), "calls_per_step": per_step}
+        row["us_per_step"] = None if per_step is None else row["us_per_call"]["median"] * per_step
+        out_rows.append(row)
+    step = _min_median_max(step_times[1:])
+    rest = step["median"] - sum(r["us_per_step"] for r in out_rows if r["us_per_step"] is not None)
+    out_rows.append({"phase": "the rest (step less the phases)", "us_per_call": None, "calls_per_step": 1.0, "us_per_step": rest})
+    return {
+        "case": f"{catenary} / {pantograph} at {speed_kmh:g} km/h, {disturbances or 'ideal'} line",
+        "boundary_dofs": n_b, "modes": n_q, "step_us": step, "slack_rounds_per_step": rounds,
+        "refactorisations_per_step": refactorisations, "phases": out_rows,
+    }  # fmt: skip
 
 
 def bench_ppo_env_share(steps: int = 20_480, *, config: str = "ppo", task: str = "default", seed: int = 0) -> dict:
