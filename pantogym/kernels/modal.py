@@ -30,8 +30,8 @@ from .intrinsics import LANES, add, fma, lane, load_lanes, load_run, mul, neg, p
 
 
 # The arithmetic of one mode, shared by the one-copy and the lockstep pass so that both round alike:
-# written with the intrinsics' operations, which take float64 scalars (one copy) or Lanes (four
-# copies), and forceinline (no arrays, nothing counted).
+# written with the intrinsics' operations, which take float64 scalars (one mode) or Lanes (four
+# modes of one copy, or one mode of four copies), and forceinline (no arrays, nothing counted).
 @njit(cache=True, forceinline=True)
 def _mode_coupling(four, m0, m1, m2, m3, v0, v1, v2, v3):
     """m_j^T v_b on the segment's boundary DOFs: two (a string's segment) or four (a beam's)."""
