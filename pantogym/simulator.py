@@ -607,7 +607,7 @@ class Simulator:
         self._u, self._q1, self._q2 = np.zeros(n), np.zeros(n), np.zeros(n)
         state = (
             self._u, self._q1, self._q2, self._slack, np.zeros_like(taut), np.zeros(n_d, dtype=np.bool_),
-            np.zeros((n_p, 4, n_b)), np.full(n_p, -1, dtype=np.int64), self._int_state,
+            np.zeros((n_p, 4, n_b) if self.modal is None else (n_p, n_b, 4)), np.full(n_p, -1, dtype=np.int64), self._int_state,
             self._z, self._zv, self._za, self._force,
         )  # fmt: skip
         params = (taut, (*dropper_dofs, *droppers), geometry, support_dofs, pantograph_params, loads, scalars, model_params)

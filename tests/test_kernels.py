@@ -160,7 +160,8 @@ def _two_tracks(sim: Simulator, start_x, velocity, z0) -> tuple[tuple, tuple, tu
     work = (np.zeros((work[0].shape[0], 2 * n)), step_scratch(2 * n, n_d, 2, z0.shape[1], loads[1].shape[1]), model_work)
     state = (
         np.zeros(2 * n), np.zeros(2 * n), np.zeros(2 * n), np.zeros(n_d, dtype=np.bool_), np.zeros_like(params[TAUT]),
-        np.zeros(n_d, dtype=np.bool_), np.zeros((2, 4, 2 * n_b)), np.full(2, -1, dtype=np.int64), np.zeros(3, dtype=np.int64),
+        np.zeros(n_d, dtype=np.bool_), np.zeros((2, 4, 2 * n_b) if sim.modal is None else (2, 2 * n_b, 4)), np.full(2, -1, dtype=np.int64),
+        np.zeros(3, dtype=np.int64),
         np.array(z0), np.zeros_like(z0), np.zeros_like(z0), np.zeros(2),
     )  # fmt: skip
     return state, params, work
@@ -219,3 +220,24 @@ def test_banded_ldl_factors_and_solves_against_dense_algebra(p, n):
     indefinite = band.copy()
     indefinite[0, n // 2] = -1.0
     assert not band_ldl(indefinite, np.zeros(n))
+
+
+@pytest.mark.parametrize("p", [1, 2, 3, 5])  # the lanes forms of half bandwidths 2 and 5, and the general one
+@pytest.mark.parametrize("n", [11, 60])
+def test_four_column_solve_is_four_row_solves_to_the_bit(p, n):
+    from pantogym.kernels.banded import band_ldl, band_ldl_solve_four, band_ldl_solve_many
+
+    rng = np.random.default_rng(10 * p + n)
+    factor = np.zeros((p + 1, n))
+    factor[0] = 2.0 * p + rng.uniform(0.5, 1.5, n)
+    for k in range(1, p + 1):
+        factor[k, : n - k] = rng.uniform(-1.0, 1.0, n - k)
+    assert band_ldl(factor, np.zeros(n))
+    rhs = rng.standard_normal((4, n))
+    rows = rhs.copy()
+    band_ldl_solve_many(factor, rows, rows)
+    columns = np.ascontiguousarray(rhs.T)
+    band_ldl_solve_four(factor, columns)
+    np.testing.assert_array_equal(columns.T, rows)
+    with pytest.raises(ValueError, match="must be \\(n, 4\\)"):
+        band_ldl_solve_four(factor, np.zeros((n, 3)))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .intrinsics import fma
+from .intrinsics import LANES, fma, load_lanes, mul, store_lanes, sub
 
 
 @njit(cache=True)
@@ -165,6 +165,93 @@ def _solve_general(factor, rhs, out, rows):
             for k in range(1, min(p, n - 1 - j) + 1):
                 s -= factor[k, j] * x[j + k]
             x[j] = s
+
+
+@njit(cache=True)
+def _solve_lanes_bandwidth_2(factor, x):
+    # _solve_bandwidth_2 on four right-hand sides at once, the columns of x (n, 4), a column a lane:
+    # the same operations in the same order per column
+    n = factor.shape[1]
+    f1, f2, d = factor[1], factor[2], factor[0]
+    y2 = load_lanes(x, 0, 0)
+    y1 = sub(load_lanes(x, 1, 0), mul(f1[0], y2))
+    store_lanes(x, 1, 0, y1)
+    for j in range(2, n):
+        y = sub(sub(load_lanes(x, j, 0), mul(f2[j - 2], y2)), mul(f1[j - 1], y1))
+        store_lanes(x, j, 0, y)
+        y2, y1 = y1, y
+    x2 = mul(load_lanes(x, n - 1, 0), d[n - 1])
+    store_lanes(x, n - 1, 0, x2)
+    x1 = sub(mul(load_lanes(x, n - 2, 0), d[n - 2]), mul(f1[n - 2], x2))
+    store_lanes(x, n - 2, 0, x1)
+    for j in range(n - 3, -1, -1):
+        xj = sub(sub(mul(load_lanes(x, j, 0), d[j]), mul(f1[j], x1)), mul(f2[j], x2))
+        store_lanes(x, j, 0, xj)
+        x2, x1 = x1, xj
+
+
+@njit(cache=True)
+def _solve_lanes_bandwidth_5(factor, x):
+    # _solve_bandwidth_5 on the four columns of x (n, 4), a column a lane, operation for operation
+    n = factor.shape[1]
+    d, f1, f2, f3, f4, f5 = factor[0], factor[1], factor[2], factor[3], factor[4], factor[5]
+    for j in range(5):
+        s = load_lanes(x, j, 0)
+        for k in range(1, j + 1):
+            s = sub(s, mul(factor[k, j - k], load_lanes(x, j - k, 0)))
+        store_lanes(x, j, 0, s)
+    y5, y4, y3, y2, y1 = load_lanes(x, 0, 0), load_lanes(x, 1, 0), load_lanes(x, 2, 0), load_lanes(x, 3, 0), load_lanes(x, 4, 0)
+    for j in range(5, n):
+        y = sub(sub(sub(sub(sub(load_lanes(x, j, 0), mul(f5[j - 5], y5)), mul(f4[j - 4], y4)), mul(f3[j - 3], y3)), mul(f2[j - 2], y2)),
+                mul(f1[j - 1], y1))  # fmt: skip
+        store_lanes(x, j, 0, y)
+        y5, y4, y3, y2, y1 = y4, y3, y2, y1, y
+    for j in range(n - 1, n - 6, -1):
+        s = mul(load_lanes(x, j, 0), d[j])
+        for k in range(1, n - j):
+            s = sub(s, mul(factor[k, j], load_lanes(x, j + k, 0)))
+        store_lanes(x, j, 0, s)
+    x1, x2, x3 = load_lanes(x, n - 5, 0), load_lanes(x, n - 4, 0), load_lanes(x, n - 3, 0)
+    x4, x5 = load_lanes(x, n - 2, 0), load_lanes(x, n - 1, 0)
+    for j in range(n - 6, -1, -1):
+        xj = sub(sub(sub(sub(sub(mul(load_lanes(x, j, 0), d[j]), mul(f5[j], x5)), mul(f4[j], x4)), mul(f3[j], x3)), mul(f2[j], x2)),
+                 mul(f1[j], x1))  # fmt: skip
+        store_lanes(x, j, 0, xj)
+        x5, x4, x3, x2, x1 = x4, x3, x2, x1, xj
+
+
+@njit(cache=True)
+def _solve_lanes_general(factor, x):
+    # _solve_general on the four columns of x (n, 4), a column a lane
+    p = factor.shape[0] - 1
+    n = factor.shape[1]
+    for j in range(n):
+        s = load_lanes(x, j, 0)
+        for k in range(1, min(p, j) + 1):
+            s = sub(s, mul(factor[k, j - k], load_lanes(x, j - k, 0)))
+        store_lanes(x, j, 0, s)
+    for j in range(n - 1, -1, -1):
+        s = mul(load_lanes(x, j, 0), factor[0, j])
+        for k in range(1, min(p, n - 1 - j) + 1):
+            s = sub(s, mul(factor[k, j], load_lanes(x, j + k, 0)))
+        store_lanes(x, j, 0, s)
+
+
+@njit(cache=True)
+def band_ldl_solve_four(factor: np.ndarray, x: np.ndarray) -> None:
+    """Solve A X = B in place for the four columns of ``x`` (n, 4), C-contiguous, with a factor from
+    :func:`band_ldl`: each column exactly as :func:`band_ldl_solve_many` solves it as a row (the
+    same operations in the same order), four at once in ``intrinsics.Lanes``. A solve is two
+    recurrences, each step waiting for the one before, so four in lanes take about the time of
+    one."""
+    if x.shape[1] != LANES or x.shape[0] != factor.shape[1]:
+        raise ValueError("band_ldl_solve_four: x must be (n, 4), n the factor's order")
+    if factor.shape[0] == 3 and factor.shape[1] >= 3:
+        _solve_lanes_bandwidth_2(factor, x)
+    elif factor.shape[0] == 6 and factor.shape[1] >= 10:
+        _solve_lanes_bandwidth_5(factor, x)
+    else:
+        _solve_lanes_general(factor, x)
 
 
 @njit(cache=True)

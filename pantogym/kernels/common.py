@@ -390,8 +390,8 @@ def advance_steps(
     contact_force_n): the catenary's displacements and Newmark predictors (n,) (see
     :func:`newmark_advance`), the slack droppers (n_d,), the LDL^T factor of the catenary's
     effective matrix on its n_b solved DOFs and the slack set it was made for, each pantograph's
-    cached wire responses ``columns`` (n_p, 4, n_b) and what they were made for ``column_key``
-    (n_p,) (-1: nothing; the model's own key), ``int_state`` (3,) = (step counter: time =
+    cached wire responses ``columns`` ((n_p, 4, n_b) in the exact model, (n_p, n_b, 4) in the modal
+    one) and what they were made for ``column_key`` (n_p,) (-1: nothing; the model's own key), ``int_state`` (3,) = (step counter: time =
     counter * dt, 1 while ``factor`` is valid, the model's flag), the pantographs' displacements,
     velocities, accelerations (n_p, n_m) and contact forces (n_p,).
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .banded import band_ldl_solve_many, band_symmetric_matvec2
+from .banded import band_ldl_solve_four, band_symmetric_matvec2
 from .common import advance_steps, newmark_advance
 from .intrinsics import LANES, add, fma, lane, load_lanes, load_run, mul, neg, pack, splat, spread, store_lanes, store_run, sub, transpose
 
@@ -330,8 +330,8 @@ def _update_columns(factor, columns, column_segment, wires, elements, n_shape, e
             for c in range(4):
                 b = element_boundary_dof[w, e, c]
                 if b >= 0:
-                    unit[c, b] = 1.0
-            band_ldl_solve_many(factor, unit, unit)
+                    unit[b, c] = 1.0
+            band_ldl_solve_four(factor, unit)  # the four columns at once, each as a solve of its own
             column_segment[p] = segment
 
 
@@ -364,7 +364,7 @@ def _contact_responses(
         for c in range(4):
             if element_boundary_dof[w, e, c] >= 0 and rho[c] != 0.0:
                 for i in range(n_b):
-                    response_b[p, i] += rho[c] * columns[p, c, i]
+                    response_b[p, i] += rho[c] * columns[p, i, c]
     for p in range(n_p):
         if n_shape[p] == 0:
             gap0[p] = z0[p, head] - static_height[p]
@@ -458,7 +458,7 @@ def advance_modal(n_steps, actuator_force_n, state, params, work, out, diagnosti
     (n_p, n_b), g_b (n_p, 4), g_q (n_p, n_modes max), residual (n_p,), rho (4,))): rows 0-2 as in
     advance_steps (the right-hand side kept from step to step: ``int_state[2]`` is 1 once it is
     there), row 3 the mode rows r_q, row 4 scratch; ``response_b`` the response to a unit contact
-    force on the boundary DOFs (see :func:`_arrays` for the rest). ``columns`` (n_p, 4, n_b) cache Sigma^-1 at the boundary DOFs of each
+    force on the boundary DOFs (see :func:`_arrays` for the rest). ``columns`` (n_p, n_b, 4) cache Sigma^-1 at the boundary DOFs of each
     pantograph's segment, ``column_key`` (n_p,) that segment.
     """
     return advance_steps(
