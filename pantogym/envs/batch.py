@@ -258,11 +258,14 @@ class ControlBatch:
         active = self._all_active if active is None else active
         n, n_all = self.n_copies, self.simulators[0].n_simulated_pantographs
         obs = np.zeros((n, self.observation_size), dtype=np.float32)
-        terms, reward, flags, forces = np.zeros((n, 4)), np.zeros(n), np.zeros((n, 2), dtype=np.bool_), np.zeros((n, 2, n_all))
+        terms, reward, forces = np.zeros((n, 4)), np.zeros(n), np.zeros((n, 2, n_all))
+        terminated, truncated = np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
         status = self._status
         status.fill(STATUS_OK)
         threads = threads and n > 1  # one copy: no thread launch
-        control.control_step(threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, reward, flags, forces, status)
+        control.control_step(
+            threads, self.substeps, active, actions, noise_n, self._copies, obs, terms, reward, terminated, truncated, forces, status
+        )
         if status.any():  # STATUS_OK is 0
             i = int(status.nonzero()[0][0])
             if status[i] == STATUS_PAST_END:  # nothing moved
@@ -270,7 +273,7 @@ class ControlBatch:
             what = "a non-finite state" if status[i] == STATUS_NOT_FINITE else "a system that is not positive definite"
             raise SimulationError(f"copy {i}: the simulation reached {what} at t = {self.simulators[i].time_s:.4f} s")
         own = slice(self.n_pantographs)
-        return StepReport(obs, reward, terms, flags[:, 0], flags[:, 1], forces[:, 0, own], forces[:, 1, own])
+        return StepReport(obs, reward, terms, terminated, truncated, forces[:, 0, own], forces[:, 1, own])
 
     def env_state(self, i: int) -> tuple[np.ndarray, ...]:
         """Copy ``i``'s actuator, sensor, reward-filter and train-bus arrays (live; see pantogym.kernels.control)."""

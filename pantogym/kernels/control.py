@@ -294,37 +294,38 @@ def termination_charge_per_step(step_reward: float, loss_weight: float, effort_w
 
 
 @njit(cache=True)
-def _episode_step(n_sub, steps_left, terms, flags, floats, ints):
-    """After a copy's control period: returns its reward, and says whether its episode ended (``flags`` =
-    (terminated: a head left the wire, truncated: the pass has no whole control period left));
-    ``terms[3]``, the kernel's failure flag, becomes the termination term. ``steps_left``: the
-    pass's physics steps after the period."""
+def _steps_left(copy):
+    """Physics steps copy ``copy`` has left in its pass."""
+    sim_state, env_params = copy[1], copy[6]
+    return env_params[2][P_STEPS_TOTAL] - sim_state[SIM_INT_STATE][0]
+
+
+@njit(cache=True)
+def _episode_step(n_sub, copy, terms):
+    """After copy ``copy``'s control period: (its reward, terminated: a head left the wire,
+    truncated: the pass has no whole control period left). ``terms[3]``, the kernel's failure
+    flag, becomes the termination term."""
+    env_params = copy[6]
+    floats, ints = env_params[1], env_params[2]
+    steps_left = _steps_left(copy)
     terminated = terms[3] > 0.0
     step_reward = terms[0] + terms[1] + terms[2]
     terms[3] = 0.0
     if terminated and ints[P_CHARGE_TERMINATION] == 1:  # the control steps the pass still had, each at the charge
         charge = termination_charge_per_step(step_reward, floats[P_LOSS_WEIGHT], floats[P_EFFORT_WEIGHT])
         terms[3] = charge * (steps_left // n_sub)
-    flags[0] = terminated
-    flags[1] = steps_left < n_sub and not terminated
-    return step_reward + terms[3]
-
-
-@njit(cache=True)
-def _steps_left(copy):
-    """Physics steps copy ``copy`` has left in its pass."""
-    return copy[6][2][P_STEPS_TOTAL] - copy[1][SIM_INT_STATE][0]
+    return step_reward + terms[3], terminated, steps_left < n_sub and not terminated
 
 
 @njit(cache=True, parallel=True)
-def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, reward, flags, forces_out, status):
+def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, reward, terminated, truncated, forces_out, status):
     """Advance every copy where ``active`` (n,) is true by one control period of ``n_sub`` physics steps.
 
     ``actions`` (n, n_c): clipped commands as fractions of the force limit; ``noise_n`` (n, n_p):
     sensor noise for the new observations; out: ``obs`` (n, n_obs) float32, ``terms`` (n, 4) =
-    (force term, loss term, effort term, termination term), ``reward`` (n,) their sum, ``flags``
-    (n, 2) bool = (terminated, truncated), ``forces_out`` (n, 2, n_p) = (raw contact force at the
-    last physics step, actuator force) in N, ``status`` (n,) STATUS_*; an inactive copy's rows
+    (force term, loss term, effort term, termination term), ``reward`` (n,) their sum,
+    ``terminated`` and ``truncated`` (n,) bool, ``forces_out`` (n, 2, n_p) = (raw contact force at
+    the last physics step, actuator force) in N, ``status`` (n,) STATUS_*; an inactive copy's rows
     are left as they are. If an active copy has less than a control period left in its pass,
     nothing moves and those copies' status is STATUS_PAST_END. ``threads``: spread the copies over
     numba's threads (else one after the other, same results).
@@ -342,13 +343,13 @@ def control_step(threads, n_sub, active, actions, noise_n, copies, obs, terms, r
             if active[i]:
                 copy = copies[np.int64(i)]  # prange counts in uint64; the typed list wants a signed index
                 status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copy, obs[i], terms[i], forces_out[i])
-                reward[i] = _episode_step(n_sub, _steps_left(copy), terms[i], flags[i], copy[6][1], copy[6][2])
+                reward[i], terminated[i], truncated[i] = _episode_step(n_sub, copy, terms[i])
     else:
         for i in range(n):
             if active[i]:
                 copy = copies[i]
                 status[i] = _control_step_one(n_sub, actions[i], noise_n[i], copy, obs[i], terms[i], forces_out[i])
-                reward[i] = _episode_step(n_sub, _steps_left(copy), terms[i], flags[i], copy[6][1], copy[6][2])
+                reward[i], terminated[i], truncated[i] = _episode_step(n_sub, copy, terms[i])
 
 
 @njit(cache=True)
