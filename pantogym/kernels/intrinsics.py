@@ -140,9 +140,10 @@ def _is_lane_matrix(array, row, column) -> bool:
     )  # fmt: skip
 
 
-def _lane_pointer(context, builder, array_type, array, row, column):
-    matrix = context.make_array(array_type)(context, builder, array)
-    pointer = cgutils.get_item_pointer(context, builder, array_type, matrix, [row, column])
+def _lane_pointer(context, builder, array_type, array, indices):
+    """A <4 x double> pointer at ``array[indices]`` (four adjacent entries from there)."""
+    values = context.make_array(array_type)(context, builder, array)
+    pointer = cgutils.get_item_pointer(context, builder, array_type, values, indices)
     return builder.bitcast(pointer, _VECTOR.as_pointer())
 
 
@@ -153,7 +154,7 @@ def load_lanes(typingctx, array, row, column):
         return None
 
     def codegen(context, builder, sig, args):
-        pointer = _lane_pointer(context, builder, sig.args[0], *args)
+        pointer = _lane_pointer(context, builder, sig.args[0], args[0], [args[1], args[2]])
         return builder.load(pointer, align=8)
 
     return Lanes(array, row, column), codegen
@@ -166,7 +167,7 @@ def store_lanes(typingctx, array, row, column, values):
         return None
 
     def codegen(context, builder, sig, args):
-        pointer = _lane_pointer(context, builder, sig.args[0], args[0], args[1], args[2])
+        pointer = _lane_pointer(context, builder, sig.args[0], args[0], [args[1], args[2]])
         builder.store(args[3], pointer, align=8)
         return context.get_dummy_value()
 
@@ -180,12 +181,6 @@ def _is_lane_vector(array, index) -> bool:
     )  # fmt: skip
 
 
-def _run_pointer(context, builder, array_type, array, index):
-    vector = context.make_array(array_type)(context, builder, array)
-    pointer = cgutils.get_item_pointer(context, builder, array_type, vector, [index])
-    return builder.bitcast(pointer, _VECTOR.as_pointer())
-
-
 @intrinsic
 def load_run(typingctx, array, index):
     """``array[index:index + 4]`` of a C-contiguous float64 vector as lanes (one vector load; no
@@ -194,7 +189,7 @@ def load_run(typingctx, array, index):
         return None
 
     def codegen(context, builder, sig, args):
-        return builder.load(_run_pointer(context, builder, sig.args[0], *args), align=8)
+        return builder.load(_lane_pointer(context, builder, sig.args[0], args[0], [args[1]]), align=8)
 
     return Lanes(array, index), codegen
 
@@ -206,7 +201,7 @@ def store_run(typingctx, array, index, values):
         return None
 
     def codegen(context, builder, sig, args):
-        builder.store(args[2], _run_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
+        builder.store(args[2], _lane_pointer(context, builder, sig.args[0], args[0], [args[1]]), align=8)
         return context.get_dummy_value()
 
     return types.none(array, index, values), codegen
