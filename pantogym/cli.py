@@ -683,13 +683,20 @@ def _bench_envs(args: argparse.Namespace) -> int:
         rate = r["steps_per_s_with_resets"]
         return f"{rate['min']:.0f} / {rate['median']:.0f} / {rate['max']:.0f}"
 
+    def shares(r: dict) -> str:
+        share = r["share_pct"]
+        return f"{share['control_step']:.1f} / {share['resets']:.1f} / {share['rest']:.1f}"
+
     table = [[label(r), str(r["steps_per_episode"]), rates(r), f"{r['reset_ms']['median']:.1f}", with_resets(r)] for r in rows]
     headers = ["single env", "steps per episode", "env steps/s min / median / max", "reset (ms, median)", "with resets min / median / max"]
     print(_table(headers, table))
     print()
-    table = [[label(r), str(r["num_envs"]), str(r["threads"]), rates(r)] for r in vector_rows]
-    print(_table(["native vector env", "copies", "threads", "aggregated env steps/s min / median / max"], table))
+    table = [[label(r), str(r["num_envs"]), str(r["threads"]), rates(r), with_resets(r), shares(r)] for r in vector_rows]
+    headers = ["native vector env", "copies", "threads", "aggregated env steps/s min / median / max", "with resets min / median / max",
+               "% control step / resets / rest"]  # fmt: skip
+    print(_table(headers, table))
     print(f"\n{args.repeats} episodes each after a warm-up episode; random actions; one process ({os.cpu_count()} cores here).")
+    print("Vector env: the shares of the wall time with the resets (medians); the resets and the rest run on one core.")
     return 0
 
 

@@ -11,7 +11,9 @@ from __future__ import annotations
 import dataclasses
 import statistics as pystats
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from numba import njit
 
@@ -132,6 +134,19 @@ def agreement_study(cases=CONVERGENCE_CASES, *, progress: bool | None = None) ->
 def _min_median_max(values: list[float]) -> dict[str, float]:
     """How a benchmark reports repeated measurements on a shared machine."""
     return {"min": min(values), "median": pystats.median(values), "max": max(values)}
+
+
+def _timed_into(spent: dict[str, float], key: str, call: Callable) -> Callable:
+    """``call``, adding its wall time in s to ``spent[key]`` (a benchmark's instrument on an env's methods)."""
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return call(*args, **kwargs)
+        finally:
+            spent[key] += time.perf_counter() - t0
+
+    return timed
 
 
 def _vector_run(env_id: str, kwargs: dict, num_envs: int, threads: bool) -> dict:
@@ -628,28 +643,17 @@ def bench_ppo_env_share(steps: int = 20_480, *, config: str = "ppo", task: str =
     seed_everything(args.seed, args.torch_threads)
     env = make_training_env(args, None)
     inner = env.venv if hasattr(env, "venv") else env  # the VecEnv under VecNormalize
-    spent = [0.0]
-
-    def timed(call):
-        def wrapper(*a, **k):
-            t0 = time.perf_counter()
-            try:
-                return call(*a, **k)
-            finally:
-                spent[0] += time.perf_counter() - t0
-
-        return wrapper
-
-    inner.step_wait, inner.reset = timed(inner.step_wait), timed(inner.reset)
+    spent = {"env": 0.0}
+    inner.step_wait, inner.reset = _timed_into(spent, "env", inner.step_wait), _timed_into(spent, "env", inner.reset)
     model = PPO("MlpPolicy", env, seed=args.seed, verbose=0, **args.hyperparameters)
     model.learn(2048)  # numba and torch warm up
-    spent[0] = 0.0
+    spent["env"] = 0.0
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     wall = time.perf_counter() - t0
     env.close()
-    return {"config": config, "task": task, "n_envs": args.n_envs, "steps": steps, "wall_s": wall, "env_s": spent[0],
-            "env_share_pct": 100.0 * spent[0] / wall, "steps_per_s": steps / wall}  # fmt: skip
+    return {"config": config, "task": task, "n_envs": args.n_envs, "steps": steps, "wall_s": wall, "env_s": spent["env"],
+            "env_share_pct": 100.0 * spent["env"] / wall, "steps_per_s": steps / wall}  # fmt: skip
 
 
 def bench_env(env_id: str = "pantogym/Pantograph-v1", *, episodes: int = 3, **kwargs) -> dict:
@@ -698,33 +702,53 @@ def bench_vector_env(
     env_id: str = "pantogym/Pantograph-v1", num_envs: int = 8, *, episodes: int = 3, threads: bool = True, **kwargs
 ) -> dict:
     """Aggregated env steps per second of the native vector env over whole episodes of every copy
-    (random actions drawn beforehand); one warm-up episode first. Min/median/max over ``episodes``."""
+    (random actions drawn beforehand); one warm-up episode first. Min/median/max over ``episodes``.
+
+    Also the rate with the episode's first reset counted (the realistic world draws every copy's
+    line there, one copy after another in Python) and where the wall time of reset and steps goes,
+    in % (medians): ``ControlBatch.step`` (the compiled control step of every copy, on the threads,
+    and its few lines of Python), the copies' resets (the first one and the autoresets of copies that
+    terminated early) and the rest (the vector env's own Python: actions, sensor noise, infos). The
+    resets and the rest run on one core whatever the threads, so their shares say how far more cores
+    can take the vector env.
+    """
     import gymnasium as gym
     import numpy as np
 
     env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", threads=threads, **kwargs)
+    vector_env = env.unwrapped
+    spent = {"control_step": 0.0, "resets": 0.0}
+    vector_env._batch.step = _timed_into(spent, "control_step", vector_env._batch.step)
+    vector_env._reset_copy = _timed_into(spent, "resets", vector_env._reset_copy)
     rng = np.random.default_rng(0)
-    steps = env.unwrapped.template.simulator.n_steps_total // env.unwrapped.template.substeps
+    steps = vector_env.template.simulator.n_steps_total // vector_env.template.substeps
 
-    def episode(seed: int) -> float:
-        env.reset(seed=seed)
+    def episode(seed: int) -> tuple[float, float, dict[str, float]]:
         actions = rng.uniform(-1.0, 1.0, (steps, *env.action_space.shape))
+        spent.update(control_step=0.0, resets=0.0)
+        t_reset = time.perf_counter()
+        env.reset(seed=seed)
         t0 = time.perf_counter()
         for action in actions:
             _, _, terminated, truncated, _ = env.step(action)
         wall = time.perf_counter() - t0
         if not np.all(terminated | truncated):
             raise RuntimeError(f"the copies did not end after {steps} steps")
-        return steps * num_envs / wall
+        total = wall + (t0 - t_reset)
+        shares = {key: 100.0 * value / total for key, value in spent.items()}
+        shares["rest"] = 100.0 - sum(shares.values())
+        return steps * num_envs / wall, steps * num_envs / total, shares
 
     episode(0)
-    rates = [episode(k + 1) for k in range(episodes)]
+    runs = [episode(k + 1) for k in range(episodes)]
     env.close()
     return {
         **_vector_run(env_id, kwargs, num_envs, threads),
         "episodes": episodes,
         "steps_per_episode": steps,
-        "steps_per_s": _min_median_max(rates),
+        "steps_per_s": _min_median_max([r[0] for r in runs]),
+        "steps_per_s_with_resets": _min_median_max([r[1] for r in runs]),
+        "share_pct": {key: pystats.median(r[2][key] for r in runs) for key in runs[0][2]},
     }
 
 
