@@ -719,7 +719,7 @@ def bench_vector_env(
     vector_env = env.unwrapped
     spent = {"control_step": 0.0, "resets": 0.0}
     vector_env._batch.step = _timed_into(spent, "control_step", vector_env._batch.step)
-    vector_env._reset_copy = _timed_into(spent, "resets", vector_env._reset_copy)
+    vector_env._reset_copies = _timed_into(spent, "resets", vector_env._reset_copies)  # side by side: their wall time
     rng = np.random.default_rng(0)
     steps = vector_env.template.simulator.n_steps_total // vector_env.template.substeps
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+import numba
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -27,7 +29,8 @@ class PantographVectorEnv(VectorEnv):
       copy resets within the step that ended it; ``info["final_obs"]`` and ``info["final_info"]``
       hold what the ended episode returned), declared in ``metadata["autoreset_mode"]``;
     * ``threads``: spread the copies over numba's threads (default True; ``NUMBA_NUM_THREADS`` caps
-      them). Results do not depend on it.
+      them), and reset several copies at once on as many Python threads (numpy's FFTs and LAPACK's
+      solve, most of a realistic line's draw, release the GIL). Results do not depend on it.
 
     Step for step it returns what N single environments would, seeded ``seed + i`` (as
     ``SyncVectorEnv``): each copy draws its sensor noise from its own generator, and with
@@ -66,6 +69,7 @@ class PantographVectorEnv(VectorEnv):
         self._needs_reset = np.ones(self.num_envs, dtype=np.bool_)  # before the first reset: every copy
         self._observations = np.zeros((self.num_envs, self._batch.observation_size), dtype=np.float32)
         self._started = False
+        self._reset_pool: ThreadPoolExecutor | None = None  # built at the first reset of several copies
 
     def _generator(self, i: int) -> np.random.Generator:
         if self._generators[i] is None:
@@ -75,15 +79,27 @@ class PantographVectorEnv(VectorEnv):
     def _noise(self, i: int) -> np.ndarray:
         return draw_sensor_noise(self._generator(i), self.template.sensor_noise_n, self._batch.n_pantographs)
 
-    def _reset_copy(self, i: int) -> np.ndarray:
+    def _reset_copy(self, i: int) -> None:
         sim = self._batch.simulators[i]
         if sim.disturbance_config is not None:  # a new line for each pass, drawn as a single env draws it
             sim.redraw(self._generator(i))
             self._batch.refresh_copy(i)
-        obs = self._batch.reset_copy(i, self._noise(i))
-        self._observations[i] = obs
+        self._observations[i] = self._batch.reset_copy(i, self._noise(i))
         self._needs_reset[i] = False
-        return obs
+
+    def _reset_copies(self, copies: np.ndarray) -> None:
+        """Reset these copies (into ``_observations``). Each draws from its own generator into its own
+        simulator and batch slot, so the order they run in, or running them side by side, changes
+        nothing."""
+        n_threads = numba.get_num_threads() if self.threads else 1
+        if len(copies) < 2 or n_threads < 2:
+            for i in copies:
+                self._reset_copy(i)
+            return
+        if self._reset_pool is None:
+            self._reset_pool = ThreadPoolExecutor(n_threads, thread_name_prefix="pantogym-reset")
+        for done in [self._reset_pool.submit(self._reset_copy, i) for i in copies]:
+            done.result()  # raises a copy's error, the first copy's first
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
@@ -102,10 +118,11 @@ class PantographVectorEnv(VectorEnv):
             raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}")
         if not self._started and not mask.all():
             raise ValueError("the first reset must reset every copy")
-        for i in np.flatnonzero(mask):
+        copies = np.flatnonzero(mask)
+        for i in copies:
             if seeds[i] is not None:
                 self._generators[i], _ = seeding.np_random(seeds[i])
-            self._reset_copy(i)
+        self._reset_copies(copies)
         self._started = True
         return self._observations.copy(), {}
 
@@ -132,17 +149,20 @@ class PantographVectorEnv(VectorEnv):
             for key, value in values.items():
                 infos[key] = np.where(reported.reshape(-1, *[1] * (value.ndim - 1)), value, 0.0)
                 infos[f"_{key}"] = reported.copy()
-        for i in np.flatnonzero(ended):
+        ended_copies = np.flatnonzero(ended)
+        for i in ended_copies:
             statistics = self._batch.episode_statistics(i)
             if same_step:
                 info = {**report.info(i), "statistics": statistics}
                 infos = self._add_info(infos, {"final_obs": obs[i].copy(), "final_info": info}, i)
-                obs[i] = self._reset_copy(i)
             else:
                 infos = self._add_info(infos, {"statistics": statistics}, i)
                 self._needs_reset[i] = True
-        for i in np.flatnonzero(~active):  # next-step autoreset: this step starts the copy's next episode
-            obs[i] = self._reset_copy(i)
+        # same-step autoreset: the ended copies start their next episode now; next-step: the copies
+        # that ended at the last step start it in this one
+        starting = ended_copies if same_step else np.flatnonzero(~active)
+        self._reset_copies(starting)
+        obs[starting] = self._observations[starting]
         self._observations = obs
         return obs.copy(), report.reward, terminated, truncated, infos
 
@@ -151,4 +171,6 @@ class PantographVectorEnv(VectorEnv):
         return self._batch.episode_statistics(i)
 
     def close_extras(self, **kwargs: Any) -> None:
+        if self._reset_pool is not None:
+            self._reset_pool.shutdown()
         self.template.close()
