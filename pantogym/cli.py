@@ -696,7 +696,7 @@ def _bench_envs(args: argparse.Namespace) -> int:
                "% control step / resets / rest"]  # fmt: skip
     print(_table(headers, table))
     print(f"\n{args.repeats} episodes each after a warm-up episode; random actions; one process ({os.cpu_count()} cores here).")
-    print("Vector env: the shares of the wall time with the resets (medians); the resets and the rest run on one core.")
+    print("Vector env: the shares of the wall time with the resets (medians); the rest runs on one core, the resets on the threads.")
     return 0
 
 

@@ -705,12 +705,12 @@ def bench_vector_env(
     (random actions drawn beforehand); one warm-up episode first. Min/median/max over ``episodes``.
 
     Also the rate with the episode's first reset counted (the realistic world draws every copy's
-    line there, one copy after another in Python) and where the wall time of reset and steps goes,
-    in % (medians): ``ControlBatch.step`` (the compiled control step of every copy, on the threads,
-    and its few lines of Python), the copies' resets (the first one and the autoresets of copies that
-    terminated early) and the rest (the vector env's own Python: actions, sensor noise, infos). The
-    resets and the rest run on one core whatever the threads, so their shares say how far more cores
-    can take the vector env.
+    line there) and where the wall time of reset and steps goes, in % (medians):
+    ``ControlBatch.step`` (the compiled control step of every copy, on the threads, and its few lines
+    of Python), the copies' resets (the first one and the autoresets of copies that terminated early;
+    side by side on the threads, each holding the GIL for part of its draw) and the rest (the vector
+    env's own Python: actions, sensor noise, infos, on one core). The last two say how far more
+    cores can take the vector env.
     """
     import gymnasium as gym
     import numpy as np

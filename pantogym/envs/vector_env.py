@@ -29,8 +29,8 @@ class PantographVectorEnv(VectorEnv):
       copy resets within the step that ended it; ``info["final_obs"]`` and ``info["final_info"]``
       hold what the ended episode returned), declared in ``metadata["autoreset_mode"]``;
     * ``threads``: spread the copies over numba's threads (default True; ``NUMBA_NUM_THREADS`` caps
-      them), and reset several copies at once on as many Python threads (numpy's FFTs and LAPACK's
-      solve, most of a realistic line's draw, release the GIL). Results do not depend on it.
+      them), and reset several copies at once on as many Python threads (a realistic line's draw
+      releases the GIL in numpy's FFTs and large array operations). Results do not depend on it.
 
     Step for step it returns what N single environments would, seeded ``seed + i`` (as
     ``SyncVectorEnv``): each copy draws its sensor noise from its own generator, and with
