@@ -128,7 +128,6 @@ class ControlBatch:
         self.delay_periods = int(round(actuator.delay_s / control_period_s))
         self.controlled = np.ascontiguousarray(controlled, dtype=np.int64)
         self.force_reference_n = force_reference_n
-        self.loss_weight, self.effort_weight = loss_weight, effort_weight
         self.charge_termination = charge_termination
         self.reward_sos = scipy.signal.butter(2, MEASUREMENT_BAND_HZ, fs=1.0 / sim.dt_s, output="sos")
         floats = np.zeros(control.N_FLOAT_PARAMS)
